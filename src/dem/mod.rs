@@ -1,0 +1,14 @@
+//! The discrete-element engine: pure contact law, neighbour search, walls, integration.
+
+pub mod contact;
+pub mod domain;
+pub mod material;
+pub mod neighbor;
+pub mod packing;
+pub mod stability;
+pub mod walls;
+pub mod world;
+
+pub use domain::Domain;
+pub use material::Material;
+pub use world::World;

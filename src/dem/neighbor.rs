@@ -1,0 +1,286 @@
+//! Cell-list Verlet neighbour list with skin: a half list (i < j) stored row by row (CSR), plus
+//! the transposed index so that forces can be gathered per grain in a fixed order.
+
+use super::domain::Domain;
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// One neighbour pair; contact constants live beside it (see `World::pair_params`).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Pair {
+    pub i: u32,
+    pub j: u32,
+}
+
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct NeighborList {
+    pub skin: f64,
+    /// Pairs sorted by (i, j).
+    pub pairs: Vec<Pair>,
+    /// `pairs[row_start[i]..row_start[i+1]]` have first index i.
+    pub row_start: Vec<u32>,
+    /// Pair indices in which the grain is the second member, grouped per grain.
+    pub incoming_start: Vec<u32>,
+    pub incoming: Vec<u32>,
+    /// Positions when the list was built (displacement test).
+    pub reference: Vec<DVec3>,
+    pub builds: u64,
+}
+
+/// Uniform grid over the domain with cells at least `cell_min` wide.
+struct Grid {
+    dims: [usize; 3],
+    lo: DVec3,
+    inv: DVec3,
+    /// Unique neighbour cells of each cell (deduplicated when a periodic axis has < 3 cells).
+    stencil: Vec<Vec<u32>>,
+}
+
+impl Grid {
+    fn new(domain: &Domain, lo: DVec3, hi: DVec3, cell_min: f64) -> Grid {
+        let mut dims = [1usize; 3];
+        let mut inv = DVec3::ZERO;
+        for k in 0..3 {
+            let len = (hi[k] - lo[k]).max(cell_min);
+            // Cap the count so a sparse tall box cannot ask for a huge grid.
+            let n = ((len / cell_min).floor() as usize).clamp(1, 512);
+            dims[k] = n;
+            inv[k] = n as f64 / len;
+        }
+        let ncell = dims[0] * dims[1] * dims[2];
+        let mut stencil = Vec::with_capacity(ncell);
+        for cz in 0..dims[2] {
+            for cy in 0..dims[1] {
+                for cx in 0..dims[0] {
+                    let c = [cx as isize, cy as isize, cz as isize];
+                    let mut list = Vec::with_capacity(27);
+                    for dz in -1..=1isize {
+                        for dy in -1..=1isize {
+                            for dx in -1..=1isize {
+                                let d = [dx, dy, dz];
+                                let mut idx = [0usize; 3];
+                                let mut ok = true;
+                                for k in 0..3 {
+                                    let mut v = c[k] + d[k];
+                                    let n = dims[k] as isize;
+                                    if v < 0 || v >= n {
+                                        if domain.periodic[k] {
+                                            v = v.rem_euclid(n);
+                                        } else {
+                                            ok = false;
+                                        }
+                                    }
+                                    idx[k] = v as usize;
+                                }
+                                if ok {
+                                    let id =
+                                        (idx[0] + dims[0] * (idx[1] + dims[1] * idx[2])) as u32;
+                                    if !list.contains(&id) {
+                                        list.push(id);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    list.sort_unstable();
+                    stencil.push(list);
+                }
+            }
+        }
+        Grid {
+            dims,
+            lo,
+            inv,
+            stencil,
+        }
+    }
+
+    #[inline]
+    fn cell_of(&self, p: DVec3) -> usize {
+        let mut idx = [0usize; 3];
+        for k in 0..3 {
+            let v = ((p[k] - self.lo[k]) * self.inv[k]).floor();
+            idx[k] = (v.max(0.0) as usize).min(self.dims[k] - 1);
+        }
+        idx[0] + self.dims[0] * (idx[1] + self.dims[1] * idx[2])
+    }
+}
+
+impl NeighborList {
+    pub fn new(skin: f64) -> Self {
+        NeighborList {
+            skin,
+            ..Default::default()
+        }
+    }
+
+    /// True when some sphere moved more than half the skin since the last build.
+    pub fn needs_rebuild(&self, domain: &Domain, pos: &[DVec3]) -> bool {
+        if self.reference.len() != pos.len() {
+            return true;
+        }
+        let limit2 = (0.5 * self.skin).powi(2);
+        pos.par_iter()
+            .zip(self.reference.par_iter())
+            .any(|(p, r)| domain.delta(*r, *p).length_squared() > limit2)
+    }
+
+    /// Rebuilds the list. `interacts(i, j)` filters pairs that can never touch (two glued
+    /// spheres). Pair order is fixed by grain index alone, never by thread scheduling.
+    pub fn build(
+        &mut self,
+        domain: &Domain,
+        pos: &[DVec3],
+        radius: &[f64],
+        interacts: impl Fn(usize, usize) -> bool + Sync,
+    ) {
+        let n = pos.len();
+        let r_max = radius.iter().cloned().fold(0.0, f64::max);
+        let cutoff = 2.0 * r_max + self.skin;
+        // Bounded axes: fit the grid to where the spheres are now.
+        let mut lo = domain.lo;
+        let mut hi = domain.hi;
+        for k in 0..3 {
+            if !domain.periodic[k] && n > 0 {
+                lo[k] = pos.iter().map(|p| p[k]).fold(f64::INFINITY, f64::min);
+                hi[k] = pos.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max) + 1e-12;
+            }
+        }
+        let grid = Grid::new(domain, lo, hi, cutoff);
+        let ncell = grid.stencil.len();
+        // Counting sort of sphere indices by cell (stable: ascending index inside a cell).
+        let cell_of: Vec<u32> = pos.iter().map(|p| grid.cell_of(*p) as u32).collect();
+        let mut cell_start = vec![0u32; ncell + 1];
+        for &c in &cell_of {
+            cell_start[c as usize + 1] += 1;
+        }
+        for c in 0..ncell {
+            cell_start[c + 1] += cell_start[c];
+        }
+        let mut fill = cell_start.clone();
+        let mut sorted = vec![0u32; n];
+        for (i, &c) in cell_of.iter().enumerate() {
+            sorted[fill[c as usize] as usize] = i as u32;
+            fill[c as usize] += 1;
+        }
+        let skin = self.skin;
+        let rows: Vec<Vec<u32>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let mut row = Vec::new();
+                let pi = pos[i];
+                let ri = radius[i];
+                for &c in &grid.stencil[cell_of[i] as usize] {
+                    let s = cell_start[c as usize] as usize;
+                    let e = cell_start[c as usize + 1] as usize;
+                    for &j in &sorted[s..e] {
+                        let j = j as usize;
+                        if j <= i || !interacts(i, j) {
+                            continue;
+                        }
+                        let reach = ri + radius[j] + skin;
+                        if domain.delta(pi, pos[j]).length_squared() < reach * reach {
+                            row.push(j as u32);
+                        }
+                    }
+                }
+                row.sort_unstable();
+                row
+            })
+            .collect();
+        self.pairs.clear();
+        self.row_start.clear();
+        self.row_start.reserve(n + 1);
+        self.row_start.push(0);
+        for (i, row) in rows.iter().enumerate() {
+            self.pairs
+                .extend(row.iter().map(|&j| Pair { i: i as u32, j }));
+            self.row_start.push(self.pairs.len() as u32);
+        }
+        // Transposed index: for each grain, the pairs in which it is j, in pair order.
+        self.incoming_start.clear();
+        self.incoming_start.resize(n + 1, 0);
+        for p in &self.pairs {
+            self.incoming_start[p.j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            self.incoming_start[k + 1] += self.incoming_start[k];
+        }
+        let mut fill = self.incoming_start.clone();
+        self.incoming.clear();
+        self.incoming.resize(self.pairs.len(), 0);
+        for (k, p) in self.pairs.iter().enumerate() {
+            let slot = &mut fill[p.j as usize];
+            self.incoming[*slot as usize] = k as u32;
+            *slot += 1;
+        }
+        self.reference.clear();
+        self.reference.extend_from_slice(pos);
+        self.builds += 1;
+    }
+
+    /// Index of pair (i, j), i < j, by binary search in row i.
+    pub fn find(&self, i: usize, j: u32) -> Option<usize> {
+        if i + 1 >= self.row_start.len() {
+            return None;
+        }
+        let s = self.row_start[i] as usize;
+        let e = self.row_start[i + 1] as usize;
+        self.pairs[s..e]
+            .binary_search_by_key(&j, |p| p.j)
+            .ok()
+            .map(|k| s + k)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn cell_list_matches_brute_force_with_periodic_axes() {
+        let domain = Domain {
+            lo: DVec3::ZERO,
+            hi: DVec3::new(0.05, 0.04, 0.1),
+            periodic: [true, true, false],
+        };
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let n = 600;
+        let pos: Vec<DVec3> = (0..n)
+            .map(|_| {
+                DVec3::new(
+                    rng.gen_range(0.0..0.05),
+                    rng.gen_range(0.0..0.04),
+                    rng.gen_range(0.0..0.1),
+                )
+            })
+            .collect();
+        let radius: Vec<f64> = (0..n)
+            .map(|k| if k % 2 == 0 { 0.003 } else { 0.0039 })
+            .collect();
+        let mut nl = NeighborList::new(0.0005);
+        nl.build(&domain, &pos, &radius, |_, _| true);
+        let mut brute = Vec::new();
+        for i in 0..n {
+            for j in i + 1..n {
+                let reach = radius[i] + radius[j] + 0.0005;
+                if domain.delta(pos[i], pos[j]).length_squared() < reach * reach {
+                    brute.push(Pair {
+                        i: i as u32,
+                        j: j as u32,
+                    });
+                }
+            }
+        }
+        assert_eq!(nl.pairs, brute);
+        // Transposed index covers every pair exactly once.
+        let mut seen = vec![0; nl.pairs.len()];
+        for &k in &nl.incoming {
+            seen[k as usize] += 1;
+        }
+        assert!(seen.iter().all(|&c| c == 1));
+        assert_eq!(nl.find(brute[3].i as usize, brute[3].j), Some(3));
+    }
+}

@@ -1,0 +1,613 @@
+//! The world: grain state as arrays, and the step as a short pipeline
+//! (kick → drift → walls → neighbours → forces → servo → kick → checks).
+
+use super::contact::{PairParams, contact_arm, contact_force, pair_params};
+use super::domain::Domain;
+use super::material::{Material, sphere_inertia, sphere_mass};
+use super::neighbor::NeighborList;
+use super::stability::{BlowUp, Limits, likely_cause};
+use super::walls::{PlaneWall, Plate};
+use glam::DVec3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// Fixed work-unit size: results never depend on how rayon splits the work.
+const CHUNK: usize = 1024;
+
+/// Per-pair output of the force stage, gathered per grain afterwards.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairOut {
+    /// Force on i (j gets −f).
+    pub f: DVec3,
+    /// Torques on i and j.
+    pub ti: DVec3,
+    pub tj: DVec3,
+}
+
+/// What the force stage measured in one chunk of pairs, reduced in chunk order.
+#[derive(Clone, Copy, Debug, Default)]
+struct ChunkStats {
+    max_ratio: f64,
+    worst_pair: usize,
+    contacts: usize,
+}
+
+/// How a sphere moves: integrated, or carried by plate k.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Body {
+    Free,
+    Plate(u8),
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct World {
+    pub domain: Domain,
+    pub dt: f64,
+    pub gravity: DVec3,
+    pub material: Material,
+    /// μ > 0: tangential springs are kept.
+    pub tangential: bool,
+    /// Something can torque the grains: angular velocities are integrated.
+    pub rotation: bool,
+    /// Spheres 0..n_free are grains; the rest are glued to plates.
+    pub n_free: usize,
+    pub id: Vec<u32>,
+    pub pos: Vec<DVec3>,
+    pub vel: Vec<DVec3>,
+    pub omega: Vec<DVec3>,
+    pub force: Vec<DVec3>,
+    pub torque: Vec<DVec3>,
+    pub radius: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub inv_mass: Vec<f64>,
+    pub inv_inertia: Vec<f64>,
+    pub body: Vec<Body>,
+    pub plates: Vec<Plate>,
+    pub planes: Vec<PlaneWall>,
+    /// Tangential springs of grain–plane contacts, `planes.len()` per grain (empty if μ = 0).
+    pub plane_springs: Vec<DVec3>,
+    pub nlist: NeighborList,
+    pub pair_params: Vec<PairParams>,
+    /// Tangential spring per neighbour pair (empty if μ = 0).
+    pub springs: Vec<DVec3>,
+    pub step: u64,
+    pub time: f64,
+    pub limits: Limits,
+    /// Rayleigh time of the smallest grain, for messages.
+    pub rayleigh_time: f64,
+    #[serde(skip)]
+    pair_out: Vec<PairOut>,
+    #[serde(skip)]
+    pub last_contacts: usize,
+}
+
+impl World {
+    /// A world of free grains (walls are added with [`World::add_plate`] / `planes`).
+    pub fn new(domain: Domain, material: Material, dt: f64, skin: f64) -> World {
+        let tangential = material.friction > 0.0;
+        World {
+            domain,
+            dt,
+            gravity: DVec3::ZERO,
+            material,
+            tangential,
+            rotation: tangential,
+            n_free: 0,
+            id: vec![],
+            pos: vec![],
+            vel: vec![],
+            omega: vec![],
+            force: vec![],
+            torque: vec![],
+            radius: vec![],
+            mass: vec![],
+            inv_mass: vec![],
+            inv_inertia: vec![],
+            body: vec![],
+            plates: vec![],
+            planes: vec![],
+            plane_springs: vec![],
+            nlist: NeighborList::new(skin),
+            pair_params: vec![],
+            springs: vec![],
+            step: 0,
+            time: 0.0,
+            limits: Limits::default(),
+            rayleigh_time: f64::INFINITY,
+            pair_out: vec![],
+            last_contacts: 0,
+        }
+    }
+
+    /// Adds a free grain. Must be called before any plate is added.
+    pub fn add_grain(&mut self, pos: DVec3, vel: DVec3, omega: DVec3, radius: f64) {
+        assert!(self.plates.is_empty(), "grains come before plate spheres");
+        let m = sphere_mass(radius, &self.material);
+        let i = sphere_inertia(radius, &self.material);
+        self.push_sphere(pos, vel, omega, radius, m, 1.0 / m, 1.0 / i, Body::Free);
+        self.n_free += 1;
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn push_sphere(
+        &mut self,
+        p: DVec3,
+        v: DVec3,
+        w: DVec3,
+        r: f64,
+        m: f64,
+        im: f64,
+        ii: f64,
+        b: Body,
+    ) {
+        self.id.push(self.pos.len() as u32);
+        self.pos.push(self.domain.wrap(p));
+        self.vel.push(v);
+        self.omega.push(w);
+        self.force.push(DVec3::ZERO);
+        self.torque.push(DVec3::ZERO);
+        self.radius.push(r);
+        self.mass.push(m);
+        self.inv_mass.push(im);
+        self.inv_inertia.push(ii);
+        self.body.push(b);
+    }
+
+    /// Adds a rigid plate of glued spheres at `origin + offsets[k]`, infinitely heavy.
+    pub fn add_plate(&mut self, mut plate: Plate, radii: &[f64]) {
+        let k = self.plates.len() as u8;
+        plate.first = self.pos.len();
+        plate.count = radii.len();
+        for (off, &r) in plate.offsets.iter().zip(radii) {
+            self.push_sphere(
+                plate.origin + *off,
+                plate.velocity,
+                DVec3::ZERO,
+                r,
+                f64::INFINITY,
+                0.0,
+                0.0,
+                Body::Plate(k),
+            );
+        }
+        self.plates.push(plate);
+    }
+
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Finishes set-up: neighbour list and the forces of the initial state.
+    pub fn prepare(&mut self) {
+        if self.tangential && self.plane_springs.len() != self.n_free * self.planes.len() {
+            self.plane_springs = vec![DVec3::ZERO; self.n_free * self.planes.len()];
+        }
+        self.rebuild_neighbors();
+        self.compute_forces();
+    }
+
+    /// One velocity-Verlet step.
+    pub fn step(&mut self) -> Result<(), BlowUp> {
+        self.kick();
+        self.drift();
+        self.move_plates();
+        if self.nlist.needs_rebuild(&self.domain, &self.pos) {
+            self.rebuild_neighbors();
+        }
+        let stats = self.compute_forces();
+        for plate in &mut self.plates {
+            plate.apply_servo();
+        }
+        self.kick();
+        self.step += 1;
+        self.time += self.dt;
+        if self.step.is_multiple_of(self.limits.check_interval.max(1)) {
+            self.check(stats)?;
+        }
+        Ok(())
+    }
+
+    /// Half kick of translational and (if any torque exists) angular velocities.
+    fn kick(&mut self) {
+        let h = 0.5 * self.dt;
+        let n = self.n_free;
+        let g = self.gravity;
+        self.vel[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(self.force[..n].par_chunks(CHUNK))
+            .zip(self.inv_mass[..n].par_chunks(CHUNK))
+            .for_each(|((v, f), im)| {
+                for k in 0..v.len() {
+                    v[k] += h * (f[k] * im[k] + g);
+                }
+            });
+        if self.rotation {
+            self.omega[..n]
+                .par_chunks_mut(CHUNK)
+                .zip(self.torque[..n].par_chunks(CHUNK))
+                .zip(self.inv_inertia[..n].par_chunks(CHUNK))
+                .for_each(|((w, t), ii)| {
+                    for k in 0..w.len() {
+                        w[k] += h * t[k] * ii[k];
+                    }
+                });
+        }
+    }
+
+    fn drift(&mut self) {
+        let dt = self.dt;
+        let n = self.n_free;
+        let domain = self.domain;
+        self.pos[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(self.vel[..n].par_chunks(CHUNK))
+            .for_each(|(p, v)| {
+                for k in 0..p.len() {
+                    p[k] = domain.wrap(p[k] + v[k] * dt);
+                }
+            });
+    }
+
+    fn move_plates(&mut self) {
+        for plate in &mut self.plates {
+            plate.origin += plate.velocity * self.dt;
+            for k in 0..plate.count {
+                let s = plate.first + k;
+                self.pos[s] = self.domain.wrap(plate.origin + plate.offsets[k]);
+                self.vel[s] = plate.velocity;
+            }
+        }
+    }
+
+    /// Rebuilds the pair list, carrying tangential springs over to surviving pairs.
+    pub fn rebuild_neighbors(&mut self) {
+        let old = if self.tangential {
+            Some((
+                std::mem::take(&mut self.nlist.pairs),
+                std::mem::take(&mut self.nlist.row_start),
+                std::mem::take(&mut self.springs),
+            ))
+        } else {
+            None
+        };
+        let body = &self.body;
+        self.nlist
+            .build(&self.domain, &self.pos, &self.radius, |i, j| {
+                body[i] == Body::Free || body[j] == Body::Free
+            });
+        let m = &self.material;
+        let (radius, mass) = (&self.radius, &self.mass);
+        self.pair_params = self
+            .nlist
+            .pairs
+            .par_iter()
+            .map(|p| {
+                let (i, j) = (p.i as usize, p.j as usize);
+                pair_params(radius[i], radius[j], mass[i], mass[j], m, m)
+            })
+            .collect();
+        if let Some((old_pairs, old_rows, old_springs)) = old {
+            let find = |i: usize, j: u32| -> Option<usize> {
+                if i + 1 >= old_rows.len() {
+                    return None;
+                }
+                let (s, e) = (old_rows[i] as usize, old_rows[i + 1] as usize);
+                old_pairs[s..e]
+                    .binary_search_by_key(&j, |p| p.j)
+                    .ok()
+                    .map(|k| s + k)
+            };
+            self.springs = self
+                .nlist
+                .pairs
+                .par_iter()
+                .map(|p| find(p.i as usize, p.j).map_or(DVec3::ZERO, |k| old_springs[k]))
+                .collect();
+        }
+        self.pair_out.clear();
+        self.pair_out
+            .resize(self.nlist.pairs.len(), PairOut::default());
+    }
+
+    /// Pair forces, plane forces, gathered per grain in a fixed order; plate totals.
+    fn compute_forces(&mut self) -> ChunkStats {
+        if self.pair_out.len() != self.nlist.pairs.len() {
+            self.pair_out
+                .resize(self.nlist.pairs.len(), PairOut::default());
+        }
+        let ctx = PairContext {
+            domain: &self.domain,
+            pos: &self.pos,
+            vel: &self.vel,
+            omega: &self.omega,
+            radius: &self.radius,
+            dt: self.dt,
+        };
+        let pairs = &self.nlist.pairs;
+        let params = &self.pair_params;
+        let chunks: Vec<ChunkStats> = if self.tangential {
+            self.pair_out
+                .par_chunks_mut(CHUNK)
+                .zip(self.springs.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(|(c, (out, spr))| {
+                    let base = c * CHUNK;
+                    let mut st = ChunkStats::default();
+                    for k in 0..out.len() {
+                        out[k] = ctx.eval(
+                            pairs[base + k],
+                            &params[base + k],
+                            Some(&mut spr[k]),
+                            base + k,
+                            &mut st,
+                        );
+                    }
+                    st
+                })
+                .collect()
+        } else {
+            self.pair_out
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, out)| {
+                    let base = c * CHUNK;
+                    let mut st = ChunkStats::default();
+                    for k in 0..out.len() {
+                        out[k] =
+                            ctx.eval(pairs[base + k], &params[base + k], None, base + k, &mut st);
+                    }
+                    st
+                })
+                .collect()
+        };
+        let mut stats = ChunkStats::default();
+        for c in chunks {
+            stats.contacts += c.contacts;
+            if c.max_ratio > stats.max_ratio {
+                stats.max_ratio = c.max_ratio;
+                stats.worst_pair = c.worst_pair;
+            }
+        }
+        self.last_contacts = stats.contacts;
+
+        // Gather: each grain sums its pairs in list order, so the sum never depends on threads.
+        let out = &self.pair_out;
+        let rows = &self.nlist.row_start;
+        let inc_start = &self.nlist.incoming_start;
+        let inc = &self.nlist.incoming;
+        self.force
+            .par_chunks_mut(CHUNK)
+            .zip(self.torque.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (fs, ts))| {
+                for k in 0..fs.len() {
+                    let i = c * CHUNK + k;
+                    let mut f = DVec3::ZERO;
+                    let mut t = DVec3::ZERO;
+                    for o in &out[rows[i] as usize..rows[i + 1] as usize] {
+                        f += o.f;
+                        t += o.ti;
+                    }
+                    for &p in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
+                        let o = &out[p as usize];
+                        f -= o.f;
+                        t += o.tj;
+                    }
+                    fs[k] = f;
+                    ts[k] = t;
+                }
+            });
+        if !self.planes.is_empty() {
+            self.plane_forces();
+        }
+        for plate in &mut self.plates {
+            plate.force = self.force[plate.first..plate.first + plate.count]
+                .iter()
+                .copied()
+                .sum();
+        }
+        stats
+    }
+
+    /// Grain–plane contacts (a plane is an infinitely heavy, infinitely large sphere).
+    fn plane_forces(&mut self) {
+        let n = self.n_free;
+        let np = self.planes.len();
+        let m = self.material;
+        let dt = self.dt;
+        let planes = &self.planes;
+        let (pos, vel, omega, radius, mass) =
+            (&self.pos, &self.vel, &self.omega, &self.radius, &self.mass);
+        let one = |i: usize, f: &mut DVec3, t: &mut DVec3, mut spr: Option<&mut [DVec3]>| {
+            for (w, plane) in planes.iter().enumerate() {
+                let (overlap, nrm) = plane.overlap(pos[i], radius[i]);
+                if overlap <= 0.0 {
+                    if let Some(s) = spr.as_deref_mut() {
+                        s[w] = DVec3::ZERO;
+                    }
+                    continue;
+                }
+                let p = pair_params(radius[i], f64::INFINITY, mass[i], f64::INFINITY, &m, &m);
+                let arm = contact_arm(radius[i], overlap);
+                let v_rel = vel[i] + arm * omega[i].cross(nrm);
+                let c = contact_force(
+                    &p,
+                    nrm,
+                    overlap,
+                    v_rel,
+                    spr.as_deref_mut().map(|s| &mut s[w]),
+                    dt,
+                );
+                *f += c.force;
+                *t += arm * nrm.cross(c.tangential);
+            }
+        };
+        let force = &mut self.force[..n];
+        let torque = &mut self.torque[..n];
+        if self.tangential {
+            force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .zip(self.plane_springs.par_chunks_mut(np))
+                .enumerate()
+                .for_each(|(i, ((f, t), s))| one(i, f, t, Some(s)));
+        } else {
+            force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (f, t))| one(i, f, t, None));
+        }
+    }
+
+    /// Run-time checks: non-finite state, overlap, energy.
+    fn check(&self, stats: ChunkStats) -> Result<(), BlowUp> {
+        let n = self.n_free;
+        let cause = || likely_cause(self.dt, self.rayleigh_time);
+        if let Some(i) = (0..n).into_par_iter().find_first(|&i| {
+            !(self.pos[i].is_finite()
+                && self.vel[i].is_finite()
+                && self.force[i].is_finite()
+                && self.omega[i].is_finite())
+        }) {
+            let what = if !self.pos[i].is_finite() {
+                "position"
+            } else if !self.vel[i].is_finite() {
+                "velocity"
+            } else if !self.force[i].is_finite() {
+                "force"
+            } else {
+                "angular velocity"
+            };
+            return Err(BlowUp::NonFinite {
+                step: self.step,
+                id: self.id[i],
+                what,
+                cause: cause(),
+            });
+        }
+        if stats.max_ratio > self.limits.max_overlap_ratio {
+            let p = self.nlist.pairs[stats.worst_pair];
+            return Err(BlowUp::Overlap {
+                step: self.step,
+                a: self.id[p.i as usize],
+                b: self.id[p.j as usize],
+                ratio_pct: 100.0 * stats.max_ratio,
+                limit_pct: 100.0 * self.limits.max_overlap_ratio,
+                cause: cause(),
+            });
+        }
+        if self.limits.reference_energy.is_finite() {
+            let e = self.kinetic_energy();
+            if e > self.limits.max_energy_factor * self.limits.reference_energy {
+                let fastest = (0..n)
+                    .max_by(|&a, &b| {
+                        self.vel[a]
+                            .length_squared()
+                            .total_cmp(&self.vel[b].length_squared())
+                    })
+                    .unwrap_or(0);
+                return Err(BlowUp::EnergyJump {
+                    step: self.step,
+                    id: self.id[fastest],
+                    energy: e,
+                    reference: self.limits.reference_energy,
+                    factor: self.limits.max_energy_factor,
+                    cause: cause(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Translational + rotational kinetic energy of the free grains, summed in fixed chunks.
+    pub fn kinetic_energy(&self) -> f64 {
+        let n = self.n_free;
+        let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut e = 0.0;
+                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    e += 0.5 * self.mass[i] * self.vel[i].length_squared();
+                    if self.rotation {
+                        e += 0.5 * self.omega[i].length_squared() / self.inv_inertia[i];
+                    }
+                }
+                e
+            })
+            .collect();
+        parts.iter().sum()
+    }
+
+    /// Total momentum of the free grains.
+    pub fn momentum(&self) -> DVec3 {
+        (0..self.n_free).map(|i| self.mass[i] * self.vel[i]).sum()
+    }
+
+    /// The pair outputs of the last force evaluation (for snapshots).
+    pub fn pair_outputs(&self) -> &[PairOut] {
+        &self.pair_out
+    }
+
+    /// Restores scratch buffers after deserialisation (checkpoint resume). Pair outputs are
+    /// only read by snapshots and are recomputed by the next step.
+    pub fn after_load(&mut self) {
+        self.pair_out = vec![PairOut::default(); self.nlist.pairs.len()];
+    }
+}
+
+struct PairContext<'a> {
+    domain: &'a Domain,
+    pos: &'a [DVec3],
+    vel: &'a [DVec3],
+    omega: &'a [DVec3],
+    radius: &'a [f64],
+    dt: f64,
+}
+
+impl PairContext<'_> {
+    #[inline]
+    fn eval(
+        &self,
+        pair: super::neighbor::Pair,
+        params: &PairParams,
+        spring: Option<&mut DVec3>,
+        index: usize,
+        st: &mut ChunkStats,
+    ) -> PairOut {
+        let (i, j) = (pair.i as usize, pair.j as usize);
+        let d = self.domain.delta(self.pos[i], self.pos[j]);
+        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let rsum = ri + rj;
+        let dist2 = d.length_squared();
+        if dist2 >= rsum * rsum {
+            if let Some(s) = spring {
+                *s = DVec3::ZERO;
+            }
+            return PairOut::default();
+        }
+        let dist = dist2.sqrt();
+        let n = d / dist;
+        let overlap = rsum - dist;
+        let ratio = overlap / ri.min(rj);
+        if ratio > st.max_ratio {
+            st.max_ratio = ratio;
+            st.worst_pair = index;
+        }
+        st.contacts += 1;
+        let ai = contact_arm(ri, overlap);
+        let aj = contact_arm(rj, overlap);
+        let v_rel = self.vel[i] - self.vel[j] + (ai * self.omega[i] + aj * self.omega[j]).cross(n);
+        let c = contact_force(params, n, overlap, v_rel, spring, self.dt);
+        let g = n.cross(c.tangential);
+        PairOut {
+            f: c.force,
+            ti: ai * g,
+            tj: aj * g,
+        }
+    }
+}
