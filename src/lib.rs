@@ -1,4 +1,11 @@
 //! fivefold: plane shear of frictional spheres (DEM), radical tessellation and structure
 //! analysis, with a renderer and a live explorer.
 
+pub mod bench;
+pub mod cli;
+pub mod convergence;
 pub mod dem;
+pub mod io;
+pub mod run;
+pub mod scene;
+pub mod snapshot;

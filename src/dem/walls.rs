@@ -82,6 +82,8 @@ pub struct PlaneWall {
     pub position: f64,
     /// +1 when grains lie on the high side of the plane, −1 on the low side.
     pub facing: f64,
+    /// A rigid plane does not deform (E → ∞): only the grain's compliance counts.
+    pub rigid: bool,
 }
 
 impl PlaneWall {
@@ -149,6 +151,7 @@ mod tests {
             axis: 2,
             position: 0.0,
             facing: 1.0,
+            rigid: false,
         };
         let (d, n) = w.overlap(DVec3::new(0.0, 0.0, 0.009), 0.01);
         assert!((d - 0.001).abs() < 1e-15);

@@ -418,6 +418,10 @@ impl World {
         let n = self.n_free;
         let np = self.planes.len();
         let m = self.material;
+        let rigid = Material {
+            youngs_modulus: f64::INFINITY,
+            ..m
+        };
         let dt = self.dt;
         let planes = &self.planes;
         let (pos, vel, omega, radius, mass) =
@@ -431,7 +435,8 @@ impl World {
                     }
                     continue;
                 }
-                let p = pair_params(radius[i], f64::INFINITY, mass[i], f64::INFINITY, &m, &m);
+                let wall_material = if plane.rigid { rigid } else { m };
+                let p = pair_params(radius[i], f64::INFINITY, mass[i], f64::INFINITY, &m, &wall_material);
                 let arm = contact_arm(radius[i], overlap);
                 let v_rel = vel[i] + arm * omega[i].cross(nrm);
                 let c = contact_force(
