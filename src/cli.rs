@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Parser, Debug)]
-#[command(name = "fivefold", version, about = "Plane shear of frictional spheres: DEM, radical tessellation, analysis, rendering")]
+#[command(
+    name = "fivefold",
+    version,
+    about = "Plane shear of frictional spheres: DEM, radical tessellation, analysis, rendering"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
@@ -71,11 +75,16 @@ fn load_scene(path: Option<&PathBuf>) -> Result<(Scene, String, String)> {
     match path {
         Some(p) => {
             let file = p.display().to_string();
-            let text = std::fs::read_to_string(p).with_context(|| format!("{file}: cannot read scene file"))?;
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("{file}: cannot read scene file"))?;
             let scene = Scene::parse(&text, &file)?;
             Ok((scene, file, text))
         }
-        None => Ok((Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?, "default.toml (embedded)".into(), DEFAULT_SCENE.into())),
+        None => Ok((
+            Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?,
+            "default.toml (embedded)".into(),
+            DEFAULT_SCENE.into(),
+        )),
     }
 }
 
@@ -90,7 +99,10 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
         let cp = run::checkpoint_path(&dir);
         let s = run::resume(&cp)?;
         if s.scene_text != text {
-            bail!("{}: the checkpoint was written by a different scene text than {file}; refusing to mix them", cp.display());
+            bail!(
+                "{}: the checkpoint was written by a different scene text than {file}; refusing to mix them",
+                cp.display()
+            );
         }
         eprintln!("resuming {} at step {}", cp.display(), s.world.step);
         s
@@ -122,7 +134,10 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
     if let Err(e) = &result {
         // Keep what was computed: the series so far and the last state.
         let _ = state.series_csv().write(&dir.join("timeseries.csv"));
-        bail!("{e}\n(last checkpoint and the time series so far are in {})", dir.display());
+        bail!(
+            "{e}\n(last checkpoint and the time series so far are in {})",
+            dir.display()
+        );
     }
     let mut summary = format!(
         "scene {}\nsteps {}\nsimulated time {:.6} s\nwall time {:.2} s\nparticle-steps/s {:.3e}\n",

@@ -1,6 +1,8 @@
 //! Analytic impact benchmarks (Chung & Ooi 2011, Hertz theory) and the accuracy–cost table.
 
-use crate::dem::material::{effective_youngs, harmonic, hertz_max_force, hertz_max_overlap, rayleigh_time, sphere_mass};
+use crate::dem::material::{
+    effective_youngs, harmonic, hertz_max_force, hertz_max_overlap, rayleigh_time, sphere_mass,
+};
 use crate::dem::walls::PlaneWall;
 use crate::dem::{Domain, Material, World};
 use anyhow::Result;
@@ -47,7 +49,11 @@ impl Impact {
         if self.on_plane { m } else { harmonic(m, m) }
     }
     pub fn r_eff(&self) -> f64 {
-        if self.on_plane { self.radius } else { 0.5 * self.radius }
+        if self.on_plane {
+            self.radius
+        } else {
+            0.5 * self.radius
+        }
     }
     pub fn e_eff(&self) -> f64 {
         if self.on_plane {
@@ -84,7 +90,12 @@ impl Impact {
         // Start a couple of steps before touching.
         let gap = 2.0 * self.speed * dt;
         if self.on_plane {
-            w.add_grain(DVec3::new(0.0, 0.0, r + gap), DVec3::new(self.tangential, 0.0, -self.speed), DVec3::new(0.0, self.spin, 0.0), r);
+            w.add_grain(
+                DVec3::new(0.0, 0.0, r + gap),
+                DVec3::new(self.tangential, 0.0, -self.speed),
+                DVec3::new(0.0, self.spin, 0.0),
+                r,
+            );
             w.planes.push(PlaneWall {
                 axis: 2,
                 position: 0.0,
@@ -96,8 +107,18 @@ impl Impact {
             let t = 0.5 * self.tangential;
             // Same spin vector on both: their surfaces slide past each other at the contact.
             let spin = DVec3::new(0.0, 0.0, self.spin);
-            w.add_grain(DVec3::new(-r - 0.5 * gap, 0.0, 0.0), DVec3::new(half, t, 0.0), spin, r);
-            w.add_grain(DVec3::new(r + 0.5 * gap, 0.0, 0.0), DVec3::new(-half, -t, 0.0), spin, r);
+            w.add_grain(
+                DVec3::new(-r - 0.5 * gap, 0.0, 0.0),
+                DVec3::new(half, t, 0.0),
+                spin,
+                r,
+            );
+            w.add_grain(
+                DVec3::new(r + 0.5 * gap, 0.0, 0.0),
+                DVec3::new(-half, -t, 0.0),
+                spin,
+                r,
+            );
         }
         w.limits.max_overlap_ratio = 1.0;
         w.prepare();
@@ -111,7 +132,11 @@ impl Impact {
             }
         };
         let normal_velocity = |w: &World| -> f64 {
-            if self.on_plane { -w.vel[0].z } else { w.vel[0].x - w.vel[1].x }
+            if self.on_plane {
+                -w.vel[0].z
+            } else {
+                w.vel[0].x - w.vel[1].x
+            }
         };
         let v0 = normal_velocity(&w);
         let mut res = ImpactResult {
@@ -126,7 +151,11 @@ impl Impact {
             w.step().expect("impact benchmark blew up");
             let d = overlap(&w);
             res.max_overlap = res.max_overlap.max(d);
-            res.max_force = res.max_force.max(w.force[0].length().max(if self.on_plane { 0.0 } else { w.force[1].length() }));
+            res.max_force = res.max_force.max(w.force[0].length().max(if self.on_plane {
+                0.0
+            } else {
+                w.force[1].length()
+            }));
             if e0 > 0.0 {
                 res.max_energy_ratio = res.max_energy_ratio.max(energy(&w) / e0);
             }
@@ -169,7 +198,10 @@ pub fn contact_energy(w: &World) -> f64 {
         let d = w.radius[i] + w.radius[j] - w.domain.delta(w.pos[i], w.pos[j]).length();
         if d > 0.0 {
             let pp = &w.pair_params[k];
-            e += normal_elastic_energy(pp, d) + w.springs.get(k).map_or(0.0, |s| tangential_elastic_energy(pp, d, *s));
+            e += normal_elastic_energy(pp, d)
+                + w.springs
+                    .get(k)
+                    .map_or(0.0, |s| tangential_elastic_energy(pp, d, *s));
         }
     }
     for (g, plane) in w.planes.iter().enumerate() {
@@ -184,8 +216,19 @@ pub fn contact_energy(w: &World) -> f64 {
                 } else {
                     w.material
                 };
-                let pp = pair_params(w.radius[i], f64::INFINITY, w.mass[i], f64::INFINITY, &w.material, &mat);
-                let s = w.plane_springs.get(i * w.planes.len() + g).copied().unwrap_or(DVec3::ZERO);
+                let pp = pair_params(
+                    w.radius[i],
+                    f64::INFINITY,
+                    w.mass[i],
+                    f64::INFINITY,
+                    &w.material,
+                    &mat,
+                );
+                let s = w
+                    .plane_springs
+                    .get(i * w.planes.len() + g)
+                    .copied()
+                    .unwrap_or(DVec3::ZERO);
                 e += normal_elastic_energy(&pp, d) + tangential_elastic_energy(&pp, d, s);
             }
         }
@@ -273,7 +316,11 @@ pub struct ConvergenceRow {
 pub fn convergence_table() -> Vec<ConvergenceRow> {
     let mut rows = vec![];
     for f in FRACTIONS {
-        for (name, imp, e_target) in [("test1", test1(f), 1.0), ("test2", test2(f), 1.0), ("test3_e0.9", test3(0.9, 3.9, f), 0.9)] {
+        for (name, imp, e_target) in [
+            ("test1", test1(f), 1.0),
+            ("test2", test2(f), 1.0),
+            ("test3_e0.9", test3(0.9, 3.9, f), 0.9),
+        ] {
             let (d, fmax, tc) = imp.theory();
             // Best of three for the wall time: the run is short.
             let mut r = imp.run();
@@ -286,8 +333,16 @@ pub fn convergence_table() -> Vec<ConvergenceRow> {
                 fraction: f,
                 dt: imp.dt(),
                 // Hertz peak values hold for elastic impacts only.
-                err_overlap: if e_target == 1.0 { (r.max_overlap - d).abs() / d } else { f64::NAN },
-                err_force: if e_target == 1.0 { (r.max_force - fmax).abs() / fmax } else { f64::NAN },
+                err_overlap: if e_target == 1.0 {
+                    (r.max_overlap - d).abs() / d
+                } else {
+                    f64::NAN
+                },
+                err_force: if e_target == 1.0 {
+                    (r.max_force - fmax).abs() / fmax
+                } else {
+                    f64::NAN
+                },
                 err_time: (r.contact_time - tc).abs() / tc,
                 err_restitution: (r.restitution - e_target).abs() / e_target,
                 wall_seconds: r.wall_seconds,
@@ -300,20 +355,54 @@ pub fn convergence_table() -> Vec<ConvergenceRow> {
 
 pub fn cmd_convergence(out: &Path) -> Result<()> {
     let rows = convergence_table();
-    let csv = crate::io::Csv::new(&["test", "dt_over_TR", "dt", "err_overlap", "err_force", "err_contact_time", "err_restitution", "steps", "wall_s"]);
+    let csv = crate::io::Csv::new(&[
+        "test",
+        "dt_over_TR",
+        "dt",
+        "err_overlap",
+        "err_force",
+        "err_contact_time",
+        "err_restitution",
+        "steps",
+        "wall_s",
+    ]);
     println!(
         "{:<11} {:>7} {:>10} {:>11} {:>11} {:>11} {:>11} {:>7} {:>10}",
-        "test", "dt/T_R", "dt [s]", "δ_max err", "F_max err", "t_c err", "e err", "steps", "wall [s]"
+        "test",
+        "dt/T_R",
+        "dt [s]",
+        "δ_max err",
+        "F_max err",
+        "t_c err",
+        "e err",
+        "steps",
+        "wall [s]"
     );
     let mut text = String::new();
     for r in &rows {
         println!(
             "{:<11} {:>7.3} {:>10.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>7} {:>10.3e}",
-            r.test, r.fraction, r.dt, r.err_overlap, r.err_force, r.err_time, r.err_restitution, r.steps, r.wall_seconds
+            r.test,
+            r.fraction,
+            r.dt,
+            r.err_overlap,
+            r.err_force,
+            r.err_time,
+            r.err_restitution,
+            r.steps,
+            r.wall_seconds
         );
         text += &format!(
             "{},{},{},{},{},{},{},{},{}\n",
-            r.test, r.fraction, r.dt, r.err_overlap, r.err_force, r.err_time, r.err_restitution, r.steps, r.wall_seconds
+            r.test,
+            r.fraction,
+            r.dt,
+            r.err_overlap,
+            r.err_force,
+            r.err_time,
+            r.err_restitution,
+            r.steps,
+            r.wall_seconds
         );
     }
     let full = csv.text().to_string() + &text;

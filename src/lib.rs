@@ -6,6 +6,9 @@ pub mod cli;
 pub mod convergence;
 pub mod dem;
 pub mod io;
+#[cfg(feature = "render")]
+pub mod render;
 pub mod run;
 pub mod scene;
 pub mod snapshot;
+pub mod tess;

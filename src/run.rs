@@ -31,7 +31,18 @@ pub struct SeriesRow {
 }
 
 pub const SERIES_HEADER: [&str; 12] = [
-    "step", "time", "stage", "strain", "p_wall", "height", "tau", "mu_eff", "kinetic_energy", "coordination", "phi", "plate_vz",
+    "step",
+    "time",
+    "stage",
+    "strain",
+    "p_wall",
+    "height",
+    "tau",
+    "mu_eff",
+    "kinetic_energy",
+    "coordination",
+    "phi",
+    "plate_vz",
 ];
 
 impl SeriesRow {
@@ -90,10 +101,20 @@ pub struct OutputPlan {
 pub enum RunError {
     #[error("{0}")]
     BlowUp(#[from] BlowUp),
-    #[error("compaction did not reach P within {tolerance:.1} % in {steps} steps (last window mean {p_mean:.4e} Pa, target {target:.4e} Pa); raise shear.compaction_max_time or shear.compaction_max_speed")]
-    CompactionStalled { steps: u64, p_mean: f64, target: f64, tolerance: f64 },
+    #[error(
+        "compaction did not reach P within {tolerance:.1} % in {steps} steps (last window mean {p_mean:.4e} Pa, target {target:.4e} Pa); raise shear.compaction_max_time or shear.compaction_max_speed"
+    )]
+    CompactionStalled {
+        steps: u64,
+        p_mean: f64,
+        target: f64,
+        tolerance: f64,
+    },
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
@@ -115,12 +136,18 @@ pub fn observe(world: &World, servo_plate: Option<usize>) -> (f64, f64, f64, f64
             let p = top.normal_stress(area);
             // Grains drag the top plate back (−y) while it moves +y: τ = −F_y / A.
             let tau = -top.force.y / area;
-            let solid: f64 = world.radius[..world.n_free].iter().map(|&r| sphere_volume(r)).sum();
+            let solid: f64 = world.radius[..world.n_free]
+                .iter()
+                .map(|&r| sphere_volume(r))
+                .sum();
             (p, tau, height, solid / (area * height))
         }
         _ => {
             let l = world.domain.length();
-            let solid: f64 = world.radius[..world.n_free].iter().map(|&r| sphere_volume(r)).sum();
+            let solid: f64 = world.radius[..world.n_free]
+                .iter()
+                .map(|&r| sphere_volume(r))
+                .sum();
             (0.0, 0.0, l.z, solid / (l.x * l.y * l.z))
         }
     }
@@ -136,7 +163,12 @@ pub fn coordination(world: &World) -> f64 {
     for p in &world.nlist.pairs {
         let (i, j) = (p.i as usize, p.j as usize);
         let reach = world.radius[i] + world.radius[j];
-        if world.domain.delta(world.pos[i], world.pos[j]).length_squared() < reach * reach {
+        if world
+            .domain
+            .delta(world.pos[i], world.pos[j])
+            .length_squared()
+            < reach * reach
+        {
             ends += usize::from(i < n) + usize::from(j < n);
         }
     }
@@ -184,7 +216,11 @@ impl RunState {
             return;
         };
         match stage {
-            Stage::Compaction { max_steps, max_speed, .. } => {
+            Stage::Compaction {
+                max_steps,
+                max_speed,
+                ..
+            } => {
                 self.stage_total = max_steps;
                 if let Some(k) = self.servo_plate
                     && let Some(s) = self.world.plates[k].servo.as_mut()
@@ -192,7 +228,11 @@ impl RunState {
                     s.max_speed = max_speed;
                 }
             }
-            Stage::Shear { strain, velocity, max_speed } => {
+            Stage::Shear {
+                strain,
+                velocity,
+                max_speed,
+            } => {
                 let (_, _, h, _) = observe(&self.world, self.servo_plate);
                 self.shear_height = h;
                 self.shear_start_time = self.world.time;
@@ -216,7 +256,9 @@ impl RunState {
 
     pub fn strain(&self) -> f64 {
         if self.current_stage_code() == 1 && self.shear_height > 0.0 {
-            let v = self.servo_plate.map_or(0.0, |k| self.world.plates[k].velocity.y);
+            let v = self
+                .servo_plate
+                .map_or(0.0, |k| self.world.plates[k].velocity.y);
             v * (self.world.time - self.shear_start_time) / self.shear_height
         } else {
             0.0
@@ -237,7 +279,9 @@ impl RunState {
             kinetic: self.world.kinetic_energy(),
             coordination: coordination(&self.world),
             phi,
-            plate_vz: self.servo_plate.map_or(0.0, |k| self.world.plates[k].velocity.z),
+            plate_vz: self
+                .servo_plate
+                .map_or(0.0, |k| self.world.plates[k].velocity.z),
         }
     }
 
@@ -246,14 +290,21 @@ impl RunState {
         if self.finished {
             return Ok(false);
         }
-        if self.stage_step >= self.stage_total && !matches!(self.stages[self.stage], Stage::Compaction { .. }) {
+        if self.stage_step >= self.stage_total
+            && !matches!(self.stages[self.stage], Stage::Compaction { .. })
+        {
             self.stage += 1;
             self.enter_stage();
             return Ok(!self.finished);
         }
         self.world.step()?;
         self.stage_step += 1;
-        if let Stage::Compaction { tolerance, window_steps, .. } = self.stages[self.stage] {
+        if let Stage::Compaction {
+            tolerance,
+            window_steps,
+            ..
+        } = self.stages[self.stage]
+        {
             let k = self.servo_plate.unwrap_or(1);
             let area = self.world.domain.area_normal_to(2);
             let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
@@ -300,14 +351,20 @@ impl RunState {
 }
 
 /// Runs to the end (or `max_steps` more steps), writing what `plan` asks for.
-pub fn drive(state: &mut RunState, plan: &OutputPlan, max_steps: Option<u64>) -> Result<(), RunError> {
+pub fn drive(
+    state: &mut RunState,
+    plan: &OutputPlan,
+    max_steps: Option<u64>,
+) -> Result<(), RunError> {
     std::fs::create_dir_all(&plan.dir).map_err(io_err(&plan.dir))?;
     let bar = if plan.progress {
         let b = indicatif::ProgressBar::new(0);
         b.set_style(
-            indicatif::ProgressStyle::with_template("{prefix:>11} [{bar:36}] {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-                .progress_chars("=> "),
+            indicatif::ProgressStyle::with_template(
+                "{prefix:>11} [{bar:36}] {pos}/{len} steps  {per_sec}  ETA {eta}  {msg}",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+            .progress_chars("=> "),
         );
         Some(b)
     } else {
@@ -340,16 +397,23 @@ pub fn drive(state: &mut RunState, plan: &OutputPlan, max_steps: Option<u64>) ->
         let going = state.advance()?;
         done += 1;
         let step = state.world.step;
-        if plan.series_every > 0 && step.is_multiple_of(plan.series_every) && state.series.last().is_none_or(|r| r.step != step) {
+        if plan.series_every > 0
+            && step.is_multiple_of(plan.series_every)
+            && state.series.last().is_none_or(|r| r.step != step)
+        {
             let r = state.row();
             if let Some(b) = &bar {
-                b.set_message(format!("P_w {:.3e} Pa  μ_eff {:.3}  γ {:.3}", r.p_wall, r.mu_eff, r.strain));
+                b.set_message(format!(
+                    "P_w {:.3e} Pa  μ_eff {:.3}  γ {:.3}",
+                    r.p_wall, r.mu_eff, r.strain
+                ));
             }
             state.series.push(r);
         }
         if plan.dump_every > 0 && step.is_multiple_of(plan.dump_every) {
             let path = plan.dir.join(format!("dump.{step:010}.txt"));
-            atomic_write(&path, crate::io::dump_text(&state.snapshot()).as_bytes()).map_err(io_err(&path))?;
+            atomic_write(&path, crate::io::dump_text(&state.snapshot()).as_bytes())
+                .map_err(io_err(&path))?;
         }
         if plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every) {
             write_checkpoint(state, plan)?;
@@ -389,7 +453,11 @@ pub fn resume(path: &Path) -> Result<RunState, checkpoint::CheckpointError> {
 }
 
 /// Builds a scene into a fresh run state.
-pub fn start(scene: &Scene, file: &str, text: &str) -> Result<(RunState, PathBuf), crate::scene::SceneError> {
+pub fn start(
+    scene: &Scene,
+    file: &str,
+    text: &str,
+) -> Result<(RunState, PathBuf), crate::scene::SceneError> {
     let built = scene.build(file)?;
     let dir = built.out_dir.clone();
     Ok((RunState::new(built, file, text), dir))
@@ -435,11 +503,13 @@ pub fn steady_state(rows: &[SeriesRow], block: f64) -> Option<SteadyState> {
     let half = &means[means.len() / 2..];
     let mu_ref = half.iter().map(|m| m.0).sum::<f64>() / half.len() as f64;
     let p_ref = half.iter().map(|m| m.1).sum::<f64>() / half.len() as f64;
-    let mu_sd = (half.iter().map(|m| (m.0 - mu_ref).powi(2)).sum::<f64>() / half.len() as f64).sqrt();
+    let mu_sd =
+        (half.iter().map(|m| (m.0 - mu_ref).powi(2)).sum::<f64>() / half.len() as f64).sqrt();
     let start = (0..means.len()).find(|&s| {
-        means[s..]
-            .iter()
-            .all(|m| (m.0 - mu_ref).abs() <= 2.0 * mu_sd + 0.05 * mu_ref.abs() && (m.1 - p_ref).abs() <= 0.05 * p_ref.abs())
+        means[s..].iter().all(|m| {
+            (m.0 - mu_ref).abs() <= 2.0 * mu_sd + 0.05 * mu_ref.abs()
+                && (m.1 - p_ref).abs() <= 0.05 * p_ref.abs()
+        })
     })?;
     let g0 = means[start].2;
     let steady: Vec<&&SeriesRow> = shear.iter().filter(|r| r.strain >= g0).collect();
@@ -449,9 +519,19 @@ pub fn steady_state(rows: &[SeriesRow], block: f64) -> Option<SteadyState> {
     Some(SteadyState {
         strain: g0,
         p_mean,
-        p_std: (steady.iter().map(|r| (r.p_wall - p_mean).powi(2)).sum::<f64>() / n).sqrt(),
+        p_std: (steady
+            .iter()
+            .map(|r| (r.p_wall - p_mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt(),
         mu_mean,
-        mu_std: (steady.iter().map(|r| (r.mu_eff - mu_mean).powi(2)).sum::<f64>() / n).sqrt(),
+        mu_std: (steady
+            .iter()
+            .map(|r| (r.mu_eff - mu_mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt(),
         samples: steady.len(),
     })
 }

@@ -3,7 +3,10 @@
 //! A scene names what exists; what it does not name is not computed (no tangential history when
 //! μ = 0, no rotation when nothing can torque, no wall code in a fully periodic box).
 
-use crate::dem::packing::{PackingError, bidisperse_radii, random_sequential, small_radius_from_mean_diameter, triangular_monolayer};
+use crate::dem::packing::{
+    PackingError, bidisperse_radii, random_sequential, small_radius_from_mean_diameter,
+    triangular_monolayer,
+};
 use crate::dem::stability::{Limits, TimeStep, choose_time_step};
 use crate::dem::walls::{PlaneWall, Plate, Servo, ServoForm};
 use crate::dem::{Domain, Material, World};
@@ -276,11 +279,18 @@ impl Default for ChecksSpec {
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     #[error("{file}: cannot read: {source}")]
-    Io { file: String, source: std::io::Error },
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
     #[error("{file}: `{key}`: {reason}")]
-    Invalid { file: String, key: String, reason: String },
+    Invalid {
+        file: String,
+        key: String,
+        reason: String,
+    },
     #[error("{file}: grains: {source}")]
     Packing { file: String, source: PackingError },
     #[error("{file}: `time.dt`: {source}")]
@@ -301,7 +311,11 @@ pub enum Stage {
         max_speed: f64,
     },
     /// Shear the top plate at `velocity` for `strain`.
-    Shear { strain: f64, velocity: f64, max_speed: f64 },
+    Shear {
+        strain: f64,
+        velocity: f64,
+        max_speed: f64,
+    },
     /// Plain integration for `steps`.
     Free { steps: u64 },
 }
@@ -321,7 +335,10 @@ impl Scene {
     /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io { file: file.clone(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+            file: file.clone(),
+            source,
+        })?;
         Scene::parse(&text, &file)
     }
 
@@ -341,7 +358,10 @@ impl Scene {
             youngs_modulus: self.material.youngs_modulus,
             poisson_ratio: self.material.poisson_ratio,
             restitution: self.material.restitution,
-            tangential_restitution: self.material.tangential_restitution.unwrap_or(self.material.restitution),
+            tangential_restitution: self
+                .material
+                .tangential_restitution
+                .unwrap_or(self.material.restitution),
             friction: self.material.friction,
         }
     }
@@ -358,70 +378,125 @@ impl Scene {
         let m = &self.material;
         let pos = |x: f64| x.is_finite() && x > 0.0;
         if !pos(m.density) {
-            return bad("material.density", format!("must be > 0 kg/m³, got {}", m.density));
+            return bad(
+                "material.density",
+                format!("must be > 0 kg/m³, got {}", m.density),
+            );
         }
         if !pos(m.youngs_modulus) {
-            return bad("material.youngs_modulus", format!("must be > 0 Pa, got {}", m.youngs_modulus));
+            return bad(
+                "material.youngs_modulus",
+                format!("must be > 0 Pa, got {}", m.youngs_modulus),
+            );
         }
         if !(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5) {
-            return bad("material.poisson_ratio", format!("must lie in (−1, 0.5), got {}", m.poisson_ratio));
+            return bad(
+                "material.poisson_ratio",
+                format!("must lie in (−1, 0.5), got {}", m.poisson_ratio),
+            );
         }
         if !(m.restitution > 0.0 && m.restitution <= 1.0) {
-            return bad("material.restitution", format!("must lie in (0, 1], got {}", m.restitution));
+            return bad(
+                "material.restitution",
+                format!("must lie in (0, 1], got {}", m.restitution),
+            );
         }
         if let Some(et) = m.tangential_restitution
             && !(et > 0.0 && et <= 1.0)
         {
-            return bad("material.tangential_restitution", format!("must lie in (0, 1], got {et}"));
+            return bad(
+                "material.tangential_restitution",
+                format!("must lie in (0, 1], got {et}"),
+            );
         }
         if !(m.friction >= 0.0 && m.friction.is_finite()) {
-            return bad("material.friction", format!("must be ≥ 0, got {}", m.friction));
+            return bad(
+                "material.friction",
+                format!("must be ≥ 0, got {}", m.friction),
+            );
         }
         if m.rolling_friction != 0.0 {
             return bad(
                 "material.rolling_friction",
-                "rolling resistance is not modelled yet (the seed has none); only 0 is accepted".into(),
+                "rolling resistance is not modelled yet (the seed has none); only 0 is accepted"
+                    .into(),
             );
         }
         let d = &self.domain;
         for k in 0..3 {
             if !pos(d.size[k]) {
-                return bad("domain.size", format!("every edge must be > 0 m, got {:?}", d.size));
+                return bad(
+                    "domain.size",
+                    format!("every edge must be > 0 m, got {:?}", d.size),
+                );
             }
             if !d.origin[k].is_finite() || !d.gravity[k].is_finite() {
                 return bad("domain", "origin and gravity must be finite".into());
             }
         }
         if !(d.skin > 0.0 && d.skin <= 1.0) {
-            return bad("domain.skin", format!("must lie in (0, 1] (share of the smallest diameter), got {}", d.skin));
+            return bad(
+                "domain.skin",
+                format!(
+                    "must lie in (0, 1] (share of the smallest diameter), got {}",
+                    d.skin
+                ),
+            );
         }
         let g = &self.grains;
         if g.generate.is_none() && g.list.is_empty() {
-            return bad("grains", "give either [grains.generate] or at least one [[grains.list]] entry".into());
+            return bad(
+                "grains",
+                "give either [grains.generate] or at least one [[grains.list]] entry".into(),
+            );
         }
         if let Some(gen_) = &g.generate {
             if gen_.count == 0 {
                 return bad("grains.generate.count", "must be ≥ 1".into());
             }
             if !pos(gen_.diameter) {
-                return bad("grains.generate.diameter", format!("must be > 0 m, got {}", gen_.diameter));
+                return bad(
+                    "grains.generate.diameter",
+                    format!("must be > 0 m, got {}", gen_.diameter),
+                );
             }
             if !(gen_.size_ratio >= 1.0 && gen_.size_ratio.is_finite()) {
-                return bad("grains.generate.size_ratio", format!("must be ≥ 1 (large/small), got {}", gen_.size_ratio));
+                return bad(
+                    "grains.generate.size_ratio",
+                    format!("must be ≥ 1 (large/small), got {}", gen_.size_ratio),
+                );
             }
             if !(0.0..=1.0).contains(&gen_.small_fraction) {
-                return bad("grains.generate.small_fraction", format!("must lie in [0, 1], got {}", gen_.small_fraction));
+                return bad(
+                    "grains.generate.small_fraction",
+                    format!("must lie in [0, 1], got {}", gen_.small_fraction),
+                );
             }
             if !(gen_.speed >= 0.0 && gen_.speed.is_finite()) {
-                return bad("grains.generate.speed", format!("must be ≥ 0, got {}", gen_.speed));
+                return bad(
+                    "grains.generate.speed",
+                    format!("must be ≥ 0, got {}", gen_.speed),
+                );
             }
         }
         for (k, gr) in g.list.iter().enumerate() {
             if !pos(gr.radius) {
-                return bad(&format!("grains.list[{k}].radius"), format!("must be > 0 m, got {}", gr.radius));
+                return bad(
+                    &format!("grains.list[{k}].radius"),
+                    format!("must be > 0 m, got {}", gr.radius),
+                );
             }
-            if gr.position.iter().chain(&gr.velocity).chain(&gr.omega).any(|x| !x.is_finite()) {
-                return bad(&format!("grains.list[{k}]"), "position, velocity and omega must be finite".into());
+            if gr
+                .position
+                .iter()
+                .chain(&gr.velocity)
+                .chain(&gr.omega)
+                .any(|x| !x.is_finite())
+            {
+                return bad(
+                    &format!("grains.list[{k}]"),
+                    "position, velocity and omega must be finite".into(),
+                );
             }
         }
         if let Some(w) = &self.walls {
@@ -429,15 +504,27 @@ impl Scene {
                 return bad("walls.kind", "rough plates need x and y periodic and z bounded (domain.periodic = [true, true, false])".into());
             }
             if w.kind == WallKind::Flat && d.periodic.iter().all(|&p| p) {
-                return bad("walls", "a fully periodic box has no place for walls; remove [walls]".into());
+                return bad(
+                    "walls",
+                    "a fully periodic box has no place for walls; remove [walls]".into(),
+                );
             }
             if !(w.spacing > 0.2 && w.spacing <= 1.0) {
-                return bad("walls.spacing", format!("must lie in (0.2, 1] of the small diameter so no grain passes, got {}", w.spacing));
+                return bad(
+                    "walls.spacing",
+                    format!(
+                        "must lie in (0.2, 1] of the small diameter so no grain passes, got {}",
+                        w.spacing
+                    ),
+                );
             }
         }
         if let Some(s) = &self.shear {
             if self.walls.as_ref().map(|w| w.kind) != Some(WallKind::Rough) {
-                return bad("shear", "plane shear needs rough walls ([walls] kind = \"rough\")".into());
+                return bad(
+                    "shear",
+                    "plane shear needs rough walls ([walls] kind = \"rough\")".into(),
+                );
             }
             for (key, v) in [
                 ("shear.pressure", s.pressure),
@@ -453,13 +540,19 @@ impl Scene {
                 }
             }
             if !(s.velocity >= 0.0 && s.velocity.is_finite()) {
-                return bad("shear.velocity", format!("must be ≥ 0 m/s, got {}", s.velocity));
+                return bad(
+                    "shear.velocity",
+                    format!("must be ≥ 0 m/s, got {}", s.velocity),
+                );
             }
             if !(s.strain >= 0.0 && s.strain.is_finite()) {
                 return bad("shear.strain", format!("must be ≥ 0, got {}", s.strain));
             }
         } else if self.time.duration.is_none() {
-            return bad("time.duration", "a scene without [shear] must say how long to run".into());
+            return bad(
+                "time.duration",
+                "a scene without [shear] must say how long to run".into(),
+            );
         }
         if let Some(t) = self.time.duration
             && !(t >= 0.0 && t.is_finite())
@@ -469,7 +562,10 @@ impl Scene {
         if let Some(f) = self.time.rayleigh_fraction
             && !(f > 0.0 && f <= 1.0)
         {
-            return bad("time.rayleigh_fraction", format!("must lie in (0, 1], got {f}"));
+            return bad(
+                "time.rayleigh_fraction",
+                format!("must lie in (0, 1], got {f}"),
+            );
         }
         if let Some(v) = self.time.expected_speed
             && !pos(v)
@@ -478,10 +574,16 @@ impl Scene {
         }
         let c = &self.checks;
         if !(c.max_overlap_ratio > 0.0 && c.max_overlap_ratio <= 1.0) {
-            return bad("checks.max_overlap_ratio", format!("must lie in (0, 1], got {}", c.max_overlap_ratio));
+            return bad(
+                "checks.max_overlap_ratio",
+                format!("must lie in (0, 1], got {}", c.max_overlap_ratio),
+            );
         }
         if !pos(c.max_energy_factor) {
-            return bad("checks.max_energy_factor", format!("must be > 0, got {}", c.max_energy_factor));
+            return bad(
+                "checks.max_energy_factor",
+                format!("must be > 0, got {}", c.max_energy_factor),
+            );
         }
         Ok(())
     }
@@ -505,15 +607,29 @@ impl Scene {
             Some(g) => {
                 let rs = match g.diameter_is {
                     DiameterIs::Small => 0.5 * g.diameter,
-                    DiameterIs::Mean => small_radius_from_mean_diameter(g.diameter, g.size_ratio, g.small_fraction),
+                    DiameterIs::Mean => {
+                        small_radius_from_mean_diameter(g.diameter, g.size_ratio, g.small_fraction)
+                    }
                 };
-                (bidisperse_radii(g.count, rs, g.size_ratio, g.small_fraction, g.seed), rs)
+                (
+                    bidisperse_radii(g.count, rs, g.size_ratio, g.small_fraction, g.seed),
+                    rs,
+                )
             }
             None => (vec![], f64::INFINITY),
         };
-        let list_r_min = self.grains.list.iter().map(|g| g.radius).fold(f64::INFINITY, f64::min);
+        let list_r_min = self
+            .grains
+            .list
+            .iter()
+            .map(|g| g.radius)
+            .fold(f64::INFINITY, f64::min);
         let r_min = r_small.min(list_r_min);
-        let r_max = gen_radii.iter().chain(self.grains.list.iter().map(|g| &g.radius)).cloned().fold(0.0, f64::max);
+        let r_max = gen_radii
+            .iter()
+            .chain(self.grains.list.iter().map(|g| &g.radius))
+            .cloned()
+            .fold(0.0, f64::max);
         let skin = self.domain.skin * 2.0 * r_min;
         let cutoff = 2.0 * r_max + skin;
         for k in 0..3 {
@@ -539,16 +655,27 @@ impl Scene {
             u
         };
         let wall_r_max = wall_pool.iter().cloned().fold(0.0, f64::max);
-        let rough = self.walls.as_ref().is_some_and(|w| w.kind == WallKind::Rough);
+        let rough = self
+            .walls
+            .as_ref()
+            .is_some_and(|w| w.kind == WallKind::Rough);
         let (z_bottom, z_top) = (domain.lo.z + wall_r_max, domain.hi.z - wall_r_max);
         if rough && z_top - z_bottom < 4.0 * wall_r_max {
-            return Err(invalid("domain.size", "the gap between the rough plates is smaller than two grain diameters".into()));
+            return Err(invalid(
+                "domain.size",
+                "the gap between the rough plates is smaller than two grain diameters".into(),
+            ));
         }
 
         let mut world = World::new(domain, material, 1.0, skin);
         world.gravity = DVec3::from_array(self.domain.gravity);
         for g in &self.grains.list {
-            world.add_grain(DVec3::from_array(g.position), DVec3::from_array(g.velocity), DVec3::from_array(g.omega), g.radius);
+            world.add_grain(
+                DVec3::from_array(g.position),
+                DVec3::from_array(g.velocity),
+                DVec3::from_array(g.omega),
+                g.radius,
+            );
         }
         if let Some(g) = &self.grains.generate {
             let (mut lo, mut hi) = (domain.lo, domain.hi);
@@ -563,18 +690,26 @@ impl Scene {
                 hi = DVec3::from_array(h);
             }
             if (0..3).any(|k| !(hi[k] > lo[k])) {
-                return Err(invalid("grains.generate.region_lo", format!("insertion region is empty: lo {lo} hi {hi}")));
+                return Err(invalid(
+                    "grains.generate.region_lo",
+                    format!("insertion region is empty: lo {lo} hi {hi}"),
+                ));
             }
-            let positions = random_sequential(&domain, lo, hi, &gen_radii, g.seed, g.attempts).map_err(|source| SceneError::Packing {
-                file: file.to_string(),
-                source,
-            })?;
+            let positions = random_sequential(&domain, lo, hi, &gen_radii, g.seed, g.attempts)
+                .map_err(|source| SceneError::Packing {
+                    file: file.to_string(),
+                    source,
+                })?;
             use rand::SeedableRng;
             use rand_distr_normal::sample_normal;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(g.seed ^ 0x7e10c17);
             for (p, &r) in positions.iter().zip(&gen_radii) {
                 let v = if g.speed > 0.0 {
-                    DVec3::new(sample_normal(&mut rng), sample_normal(&mut rng), sample_normal(&mut rng)) * g.speed
+                    DVec3::new(
+                        sample_normal(&mut rng),
+                        sample_normal(&mut rng),
+                        sample_normal(&mut rng),
+                    ) * g.speed
                 } else {
                     DVec3::ZERO
                 };
@@ -588,11 +723,15 @@ impl Scene {
         for k in 0..self.grains.list.len() {
             for l in k + 1..self.grains.list.len() {
                 let (a, b) = (&self.grains.list[k], &self.grains.list[l]);
-                let dist = domain.delta(DVec3::from_array(a.position), DVec3::from_array(b.position)).length();
+                let dist = domain
+                    .delta(DVec3::from_array(a.position), DVec3::from_array(b.position))
+                    .length();
                 if dist < 0.5 * (a.radius + b.radius) {
                     return Err(invalid(
                         &format!("grains.list[{l}]"),
-                        format!("overlaps grains.list[{k}] by more than half the radii sum (centre distance {dist:e} m)"),
+                        format!(
+                            "overlaps grains.list[{k}] by more than half the radii sum (centre distance {dist:e} m)"
+                        ),
                     ));
                 }
             }
@@ -605,8 +744,12 @@ impl Scene {
                 WallKind::Rough => {
                     let spacing = w.spacing * 2.0 * r_min;
                     let seed = self.grains.generate.as_ref().map_or(0, |g| g.seed);
-                    for (name, z, facing, s) in [("bottom", z_bottom, 1.0, seed), ("top", z_top, -1.0, seed + 1)] {
-                        let (centres, radii) = triangular_monolayer(&domain, z, spacing, &wall_pool, s);
+                    for (name, z, facing, s) in [
+                        ("bottom", z_bottom, 1.0, seed),
+                        ("top", z_top, -1.0, seed + 1),
+                    ] {
+                        let (centres, radii) =
+                            triangular_monolayer(&domain, z, spacing, &wall_pool, s);
                         let origin = DVec3::new(domain.lo.x, domain.lo.y, z);
                         let plate = Plate {
                             name: name.into(),
@@ -635,8 +778,18 @@ impl Scene {
                 WallKind::Flat => {
                     for k in 0..3 {
                         if !domain.periodic[k] {
-                            world.planes.push(PlaneWall { axis: k, position: domain.lo[k], facing: 1.0, rigid: false });
-                            world.planes.push(PlaneWall { axis: k, position: domain.hi[k], facing: -1.0, rigid: false });
+                            world.planes.push(PlaneWall {
+                                axis: k,
+                                position: domain.lo[k],
+                                facing: 1.0,
+                                rigid: false,
+                            });
+                            world.planes.push(PlaneWall {
+                                axis: k,
+                                position: domain.hi[k],
+                                facing: -1.0,
+                                rigid: false,
+                            });
                         }
                     }
                 }
@@ -645,25 +798,44 @@ impl Scene {
         // Grains must lie inside bounded axes (between the plates for rough walls).
         for i in 0..world.n_free {
             for k in 0..3 {
-                let (lo, hi) = if rough && k == 2 { (z_bottom, z_top) } else { (domain.lo[k], domain.hi[k]) };
+                let (lo, hi) = if rough && k == 2 {
+                    (z_bottom, z_top)
+                } else {
+                    (domain.lo[k], domain.hi[k])
+                };
                 if !domain.periodic[k] && !(world.pos[i][k] > lo && world.pos[i][k] < hi) {
-                    return Err(invalid("grains", format!("grain {i} at {} lies outside the box (or beyond a wall) along {}", world.pos[i], ["x", "y", "z"][k])));
+                    return Err(invalid(
+                        "grains",
+                        format!(
+                            "grain {i} at {} lies outside the box (or beyond a wall) along {}",
+                            world.pos[i],
+                            ["x", "y", "z"][k]
+                        ),
+                    ));
                 }
             }
         }
 
         // Time step from the smallest grain and the fastest expected impact.
         let max_init_speed = world.vel.iter().map(|v| v.length()).fold(0.0, f64::max);
-        let drive = self
-            .shear
-            .as_ref()
-            .map_or(0.0, |s| s.velocity.max(s.compaction_max_speed).max(s.servo_max_speed));
-        let expected = self.time.expected_speed.unwrap_or((2.0 * max_init_speed).max(drive).max(0.1));
-        let fraction = self.time.rayleigh_fraction.unwrap_or(crate::dem::stability::DEFAULT_RAYLEIGH_FRACTION);
-        let time_step = choose_time_step(self.time.dt, fraction, r_min, r_max, &material, expected).map_err(|source| SceneError::TimeStep {
-            file: file.to_string(),
-            source,
-        })?;
+        let drive = self.shear.as_ref().map_or(0.0, |s| {
+            s.velocity
+                .max(s.compaction_max_speed)
+                .max(s.servo_max_speed)
+        });
+        let expected = self
+            .time
+            .expected_speed
+            .unwrap_or((2.0 * max_init_speed).max(drive).max(0.1));
+        let fraction = self
+            .time
+            .rayleigh_fraction
+            .unwrap_or(crate::dem::stability::DEFAULT_RAYLEIGH_FRACTION);
+        let time_step = choose_time_step(self.time.dt, fraction, r_min, r_max, &material, expected)
+            .map_err(|source| SceneError::TimeStep {
+                file: file.to_string(),
+                source,
+            })?;
         world.dt = time_step.dt;
         world.rayleigh_time = time_step.rayleigh_time;
         let total_mass: f64 = world.mass[..world.n_free].iter().sum();
@@ -694,7 +866,11 @@ impl Scene {
                 steps: (self.time.duration.unwrap_or(0.0) / dt).round() as u64,
             }],
         };
-        let out_dir = self.output.dir.clone().unwrap_or_else(|| PathBuf::from("out").join(&self.name));
+        let out_dir = self
+            .output
+            .dir
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("out").join(&self.name));
         Ok(Built {
             world,
             stages,
@@ -732,15 +908,26 @@ mod tests {
     fn unknown_key_is_rejected_with_its_name() {
         let text = DEFAULT_SCENE.replace("[material]", "[material]\nyoungs_modulos = 3.0");
         let err = Scene::parse(&text, "x.toml").unwrap_err().to_string();
-        assert!(err.starts_with("x.toml:") && err.contains("youngs_modulos"), "{err}");
+        assert!(
+            err.starts_with("x.toml:") && err.contains("youngs_modulos"),
+            "{err}"
+        );
     }
 
     #[test]
     fn out_of_range_values_name_the_key() {
         for (from, to, key) in [
-            ("poisson_ratio = 0.15", "poisson_ratio = 0.7", "material.poisson_ratio"),
+            (
+                "poisson_ratio = 0.15",
+                "poisson_ratio = 0.7",
+                "material.poisson_ratio",
+            ),
             ("friction = 0.5", "friction = -0.1", "material.friction"),
-            ("restitution = 0.9", "restitution = 1.5", "material.restitution"),
+            (
+                "restitution = 0.9",
+                "restitution = 1.5",
+                "material.restitution",
+            ),
         ] {
             let text = DEFAULT_SCENE.replacen(from, to, 1);
             assert_ne!(text, DEFAULT_SCENE, "{from}");

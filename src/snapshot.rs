@@ -82,7 +82,8 @@ impl Snapshot {
                 overlap,
                 normal_force: (-f.dot(normal)).max(0.0),
                 force: f,
-                elastic_energy: normal_elastic_energy(params, overlap) + tangential_elastic_energy(params, overlap, spring),
+                elastic_energy: normal_elastic_energy(params, overlap)
+                    + tangential_elastic_energy(params, overlap, spring),
             });
         }
         Snapshot {
@@ -135,7 +136,11 @@ impl Snapshot {
             return 0.0;
         }
         let n = self.n_free as u32;
-        let ends: usize = self.contacts.iter().map(|c| usize::from(c.i < n) + usize::from(c.j < n)).sum();
+        let ends: usize = self
+            .contacts
+            .iter()
+            .map(|c| usize::from(c.i < n) + usize::from(c.j < n))
+            .sum();
         ends as f64 / self.n_free as f64
     }
 }

@@ -436,7 +436,14 @@ impl World {
                     continue;
                 }
                 let wall_material = if plane.rigid { rigid } else { m };
-                let p = pair_params(radius[i], f64::INFINITY, mass[i], f64::INFINITY, &m, &wall_material);
+                let p = pair_params(
+                    radius[i],
+                    f64::INFINITY,
+                    mass[i],
+                    f64::INFINITY,
+                    &m,
+                    &wall_material,
+                );
                 let arm = contact_arm(radius[i], overlap);
                 let v_rel = vel[i] + arm * omega[i].cross(nrm);
                 let c = contact_force(

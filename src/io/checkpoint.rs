@@ -8,7 +8,10 @@ const MAGIC: &[u8; 8] = b"FIVEFLD1";
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("{file}: cannot read checkpoint: {source}")]
-    Io { file: String, source: std::io::Error },
+    Io {
+        file: String,
+        source: std::io::Error,
+    },
     #[error("{file}: not a fivefold checkpoint (or written by another version)")]
     Magic { file: String },
     #[error("{file}: damaged checkpoint: {reason}")]
@@ -27,9 +30,15 @@ pub fn save<T: serde::Serialize>(path: &Path, state: &T) -> std::io::Result<()> 
 
 pub fn load<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, CheckpointError> {
     let file = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io { file: file.clone(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Io {
+        file: file.clone(),
+        source,
+    })?;
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(CheckpointError::Magic { file });
     }
-    bincode::deserialize(&bytes[MAGIC.len()..]).map_err(|e| CheckpointError::Decode { file, reason: e.to_string() })
+    bincode::deserialize(&bytes[MAGIC.len()..]).map_err(|e| CheckpointError::Decode {
+        file,
+        reason: e.to_string(),
+    })
 }

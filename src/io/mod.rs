@@ -1,6 +1,7 @@
 //! Files: atomic writes, CSV tables, LAMMPS dumps, checkpoints.
 
 pub mod checkpoint;
+pub mod dump;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -23,7 +24,10 @@ pub fn atomic_write(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 fn tmp_path(path: &Path) -> PathBuf {
-    let mut name = path.file_name().map(|n| n.to_os_string()).unwrap_or_default();
+    let mut name = path
+        .file_name()
+        .map(|n| n.to_os_string())
+        .unwrap_or_default();
     name.push(".tmp");
     path.with_file_name(name)
 }
@@ -69,7 +73,10 @@ mod tests {
         let mut c = Csv::new(&["t", "x"]);
         c.row(&[0.5, 1e-9]);
         c.write(&p).unwrap();
-        assert_eq!(std::fs::read_to_string(&p).unwrap(), "t,x\n0.5,0.000000001\n");
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "t,x\n0.5,0.000000001\n"
+        );
         assert!(!tmp_path(&p).exists());
     }
 }

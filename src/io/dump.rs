@@ -1,0 +1,573 @@
+//! LAMMPS / LIGGGHTS text dump reader and writer.
+//!
+//! Reads any number of frames of the form
+//! ```text
+//! ITEM: TIMESTEP
+//! 1000
+//! ITEM: NUMBER OF ATOMS
+//! 2
+//! ITEM: BOX BOUNDS pp pp ff
+//! 0 10
+//! 0 10
+//! 0 20
+//! ITEM: ATOMS id type x y z radius vx vy vz
+//! 1 1 0.5 0.5 0.5 0.1 0 0 0
+//! 2 1 1.5 0.5 0.5 0.1 0 0 0
+//! ```
+//! Columns may come in any order; `id x y z` and `radius` (or `diameter`)
+//! are required, `type`, `vx vy vz`, `omegax omegay omegaz`, `fx fy fz` are
+//! optional, unknown columns are ignored. A box flag `pp` (or `p`) marks a
+//! periodic axis; anything else (`ff`, `fs`, `mm`, …, or no flag) is bounded. Triclinic boxes are rejected.
+//! Every error names the file, the line and the reason; no input panics.
+
+use std::fmt;
+use std::io::Write;
+use std::path::Path;
+
+/// One frame of a dump.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct DumpFrame {
+    pub timestep: u64,
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    pub periodic: [bool; 3],
+    pub ids: Vec<u64>,
+    /// Atom types (1 when the dump has no `type` column).
+    pub types: Vec<u32>,
+    pub positions: Vec<[f64; 3]>,
+    pub radii: Vec<f64>,
+    pub velocities: Option<Vec<[f64; 3]>>,
+    pub omegas: Option<Vec<[f64; 3]>>,
+    pub forces: Option<Vec<[f64; 3]>>,
+}
+
+/// A dump parsing error: file, 1-based line number (0 when not tied to a
+/// line, e.g. I/O errors) and reason.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DumpError {
+    pub file: String,
+    pub line: usize,
+    pub reason: String,
+}
+
+impl fmt::Display for DumpError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.line > 0 {
+            write!(f, "{}:{}: {}", self.file, self.line, self.reason)
+        } else {
+            write!(f, "{}: {}", self.file, self.reason)
+        }
+    }
+}
+
+impl std::error::Error for DumpError {}
+
+/// Read all frames of a text dump file.
+pub fn read_dump(path: impl AsRef<Path>) -> Result<Vec<DumpFrame>, DumpError> {
+    let path = path.as_ref();
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|e| DumpError {
+        file: name.clone(),
+        line: 0,
+        reason: e.to_string(),
+    })?;
+    parse_dump(&name, &bytes)
+}
+
+/// Parse dump text (`name` is used in error messages).
+pub fn parse_dump(name: &str, bytes: &[u8]) -> Result<Vec<DumpFrame>, DumpError> {
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        let line = bytes[..e.valid_up_to()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count()
+            + 1;
+        DumpError {
+            file: name.to_string(),
+            line,
+            reason: "invalid UTF-8".to_string(),
+        }
+    })?;
+    let mut p = Parser {
+        name,
+        lines: text.lines().enumerate().peekable(),
+        last_line: 0,
+    };
+    let mut frames = Vec::new();
+    while p.skip_blank() {
+        frames.push(p.frame()?);
+    }
+    Ok(frames)
+}
+
+struct Parser<'a, I: Iterator<Item = (usize, &'a str)>> {
+    name: &'a str,
+    lines: std::iter::Peekable<I>,
+    last_line: usize,
+}
+
+#[derive(Clone, Copy)]
+enum Col {
+    Id,
+    Type,
+    X(usize),
+    Radius,
+    Diameter,
+    V(usize),
+    Omega(usize),
+    F(usize),
+    Ignore,
+}
+
+impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
+    fn err(&self, line: usize, reason: impl Into<String>) -> DumpError {
+        DumpError {
+            file: self.name.to_string(),
+            line,
+            reason: reason.into(),
+        }
+    }
+
+    /// Skip blank lines; false at end of input.
+    fn skip_blank(&mut self) -> bool {
+        while let Some((_, l)) = self.lines.peek() {
+            if l.trim().is_empty() {
+                self.lines.next();
+            } else {
+                return true;
+            }
+        }
+        false
+    }
+
+    /// Next line (1-based number, trimmed text).
+    fn next(&mut self, what: &str) -> Result<(usize, &'a str), DumpError> {
+        match self.lines.next() {
+            Some((k, l)) => {
+                self.last_line = k + 1;
+                Ok((k + 1, l.trim()))
+            }
+            None => Err(self.err(
+                self.last_line + 1,
+                format!("unexpected end of file, expected {what}"),
+            )),
+        }
+    }
+
+    fn item(&mut self, want: &str) -> Result<(usize, &'a str), DumpError> {
+        let (ln, l) = self.next(&format!("'ITEM: {want}'"))?;
+        let rest = l
+            .strip_prefix("ITEM:")
+            .map(str::trim_start)
+            .filter(|r| r.starts_with(want));
+        match rest {
+            Some(r) => Ok((ln, r[want.len()..].trim())),
+            None => Err(self.err(ln, format!("expected 'ITEM: {want}', found '{}'", short(l)))),
+        }
+    }
+
+    fn frame(&mut self) -> Result<DumpFrame, DumpError> {
+        let mut f = DumpFrame::default();
+        self.item("TIMESTEP")?;
+        let (ln, l) = self.next("the timestep")?;
+        f.timestep = parse_num::<u64>(l)
+            .ok_or_else(|| self.err(ln, format!("cannot parse timestep '{}'", short(l))))?;
+        self.item("NUMBER OF ATOMS")?;
+        let (ln, l) = self.next("the number of atoms")?;
+        let n = parse_num::<u64>(l)
+            .ok_or_else(|| self.err(ln, format!("cannot parse number of atoms '{}'", short(l))))?;
+        let n = usize::try_from(n)
+            .ok()
+            .filter(|&n| n <= 1 << 40)
+            .ok_or_else(|| self.err(ln, format!("number of atoms {n} is too large")))?;
+        let (ln, flags) = self.item("BOX BOUNDS")?;
+        let flags: Vec<&str> = flags.split_whitespace().collect();
+        if flags.iter().any(|w| matches!(*w, "xy" | "xz" | "yz")) {
+            return Err(self.err(ln, "triclinic boxes are not supported"));
+        }
+        for a in 0..3 {
+            f.periodic[a] = flags
+                .get(a)
+                .is_some_and(|w| !w.is_empty() && w.bytes().all(|c| c == b'p'));
+        }
+        for a in 0..3 {
+            let (ln, l) = self.next("box bounds")?;
+            let w: Vec<&str> = l.split_whitespace().collect();
+            if w.len() == 3 {
+                return Err(self.err(ln, "triclinic boxes are not supported"));
+            }
+            if w.len() != 2 {
+                return Err(self.err(
+                    ln,
+                    format!("expected 2 box bounds, found {} values", w.len()),
+                ));
+            }
+            for (k, s) in w.iter().enumerate() {
+                let v = parse_f64(s).ok_or_else(|| {
+                    self.err(ln, format!("cannot parse box bound '{}'", short(s)))
+                })?;
+                if k == 0 {
+                    f.lo[a] = v;
+                } else {
+                    f.hi[a] = v;
+                }
+            }
+        }
+        let (ln, cols) = self.item("ATOMS")?;
+        let names: Vec<&str> = cols.split_whitespace().collect();
+        let mut map = Vec::with_capacity(names.len());
+        let mut seen = [false; 16];
+        for name in &names {
+            let c = match *name {
+                "id" => Col::Id,
+                "type" => Col::Type,
+                "x" => Col::X(0),
+                "y" => Col::X(1),
+                "z" => Col::X(2),
+                "radius" => Col::Radius,
+                "diameter" => Col::Diameter,
+                "vx" => Col::V(0),
+                "vy" => Col::V(1),
+                "vz" => Col::V(2),
+                "omegax" => Col::Omega(0),
+                "omegay" => Col::Omega(1),
+                "omegaz" => Col::Omega(2),
+                "fx" => Col::F(0),
+                "fy" => Col::F(1),
+                "fz" => Col::F(2),
+                _ => Col::Ignore,
+            };
+            let slot = match c {
+                Col::Id => Some(0),
+                Col::Type => Some(1),
+                Col::X(a) => Some(2 + a),
+                Col::Radius | Col::Diameter => Some(5),
+                Col::V(a) => Some(6 + a),
+                Col::Omega(a) => Some(9 + a),
+                Col::F(a) => Some(12 + a),
+                Col::Ignore => None,
+            };
+            if let Some(s) = slot {
+                if seen[s] {
+                    return Err(self.err(ln, format!("duplicate column '{name}'")));
+                }
+                seen[s] = true;
+            }
+            map.push(c);
+        }
+        for (s, what) in [(0, "id"), (2, "x"), (3, "y"), (4, "z"), (5, "radius")] {
+            if !seen[s] {
+                return Err(self.err(ln, format!("missing column '{what}'")));
+            }
+        }
+        let group = |k: usize| -> Result<bool, DumpError> {
+            let c = (seen[k], seen[k + 1], seen[k + 2]);
+            match c {
+                (true, true, true) => Ok(true),
+                (false, false, false) => Ok(false),
+                _ => Err(DumpError {
+                    file: self.name.to_string(),
+                    line: ln,
+                    reason: "incomplete vector columns (need all three components)".into(),
+                }),
+            }
+        };
+        let (has_v, has_w, has_f) = (group(6)?, group(9)?, group(12)?);
+        let cap = n.min(1 << 20);
+        f.ids.reserve(cap);
+        f.types.reserve(cap);
+        f.positions.reserve(cap);
+        f.radii.reserve(cap);
+        let mut v = has_v.then(|| Vec::with_capacity(cap));
+        let mut w = has_w.then(|| Vec::with_capacity(cap));
+        let mut fo = has_f.then(|| Vec::with_capacity(cap));
+        for k in 0..n {
+            let (ln, l) = match self.lines.next() {
+                Some((k0, l)) if !l.trim_start().starts_with("ITEM:") => {
+                    self.last_line = k0 + 1;
+                    (k0 + 1, l)
+                }
+                other => {
+                    let at = other.map_or(self.last_line + 1, |(k0, _)| k0 + 1);
+                    return Err(self.err(
+                        at,
+                        format!("number of atoms says {n} but {k} lines followed"),
+                    ));
+                }
+            };
+            let mut id = 0u64;
+            let mut ty = 1u32;
+            let mut x = [0.0; 3];
+            let mut r = 0.0;
+            let mut vv = [0.0; 3];
+            let mut ww = [0.0; 3];
+            let mut ff = [0.0; 3];
+            let mut count = 0;
+            for (c, tok) in map.iter().zip(l.split_whitespace()) {
+                count += 1;
+                let bad =
+                    |what: &str| self.err(ln, format!("cannot parse {what} '{}'", short(tok)));
+                match *c {
+                    Col::Id => id = parse_num(tok).ok_or_else(|| bad("id"))?,
+                    Col::Type => ty = parse_num(tok).ok_or_else(|| bad("type"))?,
+                    Col::X(a) => x[a] = parse_f64(tok).ok_or_else(|| bad("coordinate"))?,
+                    Col::Radius => r = parse_f64(tok).ok_or_else(|| bad("radius"))?,
+                    Col::Diameter => r = 0.5 * parse_f64(tok).ok_or_else(|| bad("diameter"))?,
+                    Col::V(a) => vv[a] = parse_f64(tok).ok_or_else(|| bad("velocity"))?,
+                    Col::Omega(a) => ww[a] = parse_f64(tok).ok_or_else(|| bad("omega"))?,
+                    Col::F(a) => ff[a] = parse_f64(tok).ok_or_else(|| bad("force"))?,
+                    Col::Ignore => {}
+                }
+            }
+            let total = l.split_whitespace().count();
+            if count != map.len() || total != map.len() {
+                return Err(self.err(ln, format!("expected {} columns, found {total}", map.len())));
+            }
+            f.ids.push(id);
+            f.types.push(ty);
+            f.positions.push(x);
+            f.radii.push(r);
+            if let Some(v) = &mut v {
+                v.push(vv);
+            }
+            if let Some(w) = &mut w {
+                w.push(ww);
+            }
+            if let Some(fo) = &mut fo {
+                fo.push(ff);
+            }
+        }
+        f.velocities = v;
+        f.omegas = w;
+        f.forces = fo;
+        Ok(f)
+    }
+}
+
+fn short(s: &str) -> String {
+    if s.chars().count() > 40 {
+        let t: String = s.chars().take(40).collect();
+        format!("{t}…")
+    } else {
+        s.to_string()
+    }
+}
+
+fn parse_num<T: std::str::FromStr>(s: &str) -> Option<T> {
+    s.trim().parse().ok()
+}
+
+fn parse_f64(s: &str) -> Option<f64> {
+    s.trim().parse().ok()
+}
+
+/// Write one frame as
+/// `ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz fx fy fz`
+/// (missing vectors are written as zeros). Numbers use Rust's shortest
+/// round-trip formatting, so reading back gives bit-identical values.
+pub fn write_dump(w: &mut impl Write, f: &DumpFrame) -> std::io::Result<()> {
+    let n = f.positions.len();
+    let bad = |what: &str| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            format!("frame has {n} positions but a different number of {what}"),
+        )
+    };
+    if f.ids.len() != n || f.radii.len() != n {
+        return Err(bad("ids or radii"));
+    }
+    if !f.types.is_empty() && f.types.len() != n {
+        return Err(bad("types"));
+    }
+    for (o, what) in [
+        (&f.velocities, "velocities"),
+        (&f.omegas, "omegas"),
+        (&f.forces, "forces"),
+    ] {
+        if o.as_ref().is_some_and(|v| v.len() != n) {
+            return Err(bad(what));
+        }
+    }
+    let flag = |p: bool| if p { "pp" } else { "ff" };
+    writeln!(w, "ITEM: TIMESTEP\n{}", f.timestep)?;
+    writeln!(w, "ITEM: NUMBER OF ATOMS\n{n}")?;
+    writeln!(
+        w,
+        "ITEM: BOX BOUNDS {} {} {}",
+        flag(f.periodic[0]),
+        flag(f.periodic[1]),
+        flag(f.periodic[2])
+    )?;
+    for a in 0..3 {
+        writeln!(w, "{:?} {:?}", f.lo[a], f.hi[a])?;
+    }
+    writeln!(
+        w,
+        "ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz fx fy fz"
+    )?;
+    let zero = [0.0; 3];
+    for k in 0..n {
+        let p = f.positions[k];
+        let v = f.velocities.as_ref().map_or(zero, |v| v[k]);
+        let o = f.omegas.as_ref().map_or(zero, |v| v[k]);
+        let fo = f.forces.as_ref().map_or(zero, |v| v[k]);
+        writeln!(
+            w,
+            "{} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
+            f.ids[k],
+            f.types.get(k).copied().unwrap_or(1),
+            p[0],
+            p[1],
+            p[2],
+            f.radii[k],
+            v[0],
+            v[1],
+            v[2],
+            o[0],
+            o[1],
+            o[2],
+            fo[0],
+            fo[1],
+            fo[2]
+        )?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SAMPLE: &str = "ITEM: TIMESTEP
+1000
+ITEM: NUMBER OF ATOMS
+3
+ITEM: BOX BOUNDS pp pp ff
+0.0 10.0
+-1 1e1
+0 20
+ITEM: ATOMS x y z id diameter type extra vx vy vz
+0.5 0.5 0.5 1 0.2 1 7 0.1 0.2 0.3
+1.5 0.5 0.5 2 0.3 2 7 0 0 0
+2.5 0.5 0.5 3 0.2 1 7 -1 -2 -3
+ITEM: TIMESTEP
+2000
+ITEM: NUMBER OF ATOMS
+1
+ITEM: BOX BOUNDS fm pp pf
+0 1
+0 1
+0 1
+ITEM: ATOMS id radius x y z
+9 0.05 0.1 0.2 0.3
+";
+
+    fn err(s: &str) -> String {
+        parse_dump("dump.txt", s.as_bytes())
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn parses_frames_and_columns() {
+        let fr = parse_dump("dump.txt", SAMPLE.as_bytes()).unwrap();
+        assert_eq!(fr.len(), 2);
+        let f = &fr[0];
+        assert_eq!(f.timestep, 1000);
+        assert_eq!(f.periodic, [true, true, false]);
+        assert_eq!(f.lo, [0.0, -1.0, 0.0]);
+        assert_eq!(f.hi, [10.0, 10.0, 20.0]);
+        assert_eq!(f.ids, vec![1, 2, 3]);
+        assert_eq!(f.types, vec![1, 2, 1]);
+        assert_eq!(f.radii, vec![0.1, 0.15, 0.1]);
+        assert_eq!(f.positions[1], [1.5, 0.5, 0.5]);
+        assert_eq!(f.velocities.as_ref().unwrap()[2], [-1.0, -2.0, -3.0]);
+        assert!(f.omegas.is_none() && f.forces.is_none());
+        let g = &fr[1];
+        assert_eq!(g.periodic, [false, true, false]);
+        assert_eq!(g.types, vec![1]);
+        assert_eq!(g.radii, vec![0.05]);
+        assert!(g.velocities.is_none());
+    }
+
+    #[test]
+    fn error_messages() {
+        let e = err(&SAMPLE.replace("1.5 0.5 0.5 2 0.3 2 7 0 0 0", "1.5 0.5 0.5 2 0.3 2 7 0 0"));
+        assert_eq!(e, "dump.txt:11: expected 10 columns, found 9");
+        let e = err(&SAMPLE.replace("x y z id diameter", "x y z id mass"));
+        assert_eq!(e, "dump.txt:9: missing column 'radius'");
+        let e = err(&SAMPLE.replace("NUMBER OF ATOMS\n3", "NUMBER OF ATOMS\n4"));
+        assert_eq!(
+            e,
+            "dump.txt:13: number of atoms says 4 but 3 lines followed"
+        );
+        let e = err(&SAMPLE.replace("2.5 0.5", "2.5x 0.5"));
+        assert_eq!(e, "dump.txt:12: cannot parse coordinate '2.5x'");
+        let e = err(&SAMPLE.replace("pp pp ff", "pp pp ff xy xz yz"));
+        assert_eq!(e, "dump.txt:5: triclinic boxes are not supported");
+        let e = err(&SAMPLE.replace("0 20\n", "0 20 0.5\n"));
+        assert_eq!(e, "dump.txt:8: triclinic boxes are not supported");
+        let e = err("ITEM: TIMESTEP\n12\nITEM: NUMBER OF ATOMS\n");
+        assert_eq!(
+            e,
+            "dump.txt:4: unexpected end of file, expected the number of atoms"
+        );
+        let e = err("hello\n");
+        assert_eq!(e, "dump.txt:1: expected 'ITEM: TIMESTEP', found 'hello'");
+        let e = err(&SAMPLE.replace("x y z id", "x y z id vx"));
+        assert!(e.starts_with("dump.txt:9: duplicate column 'vx'"), "{e}");
+        assert!(parse_dump("d", b"").unwrap().is_empty());
+        let r = read_dump("/nonexistent/dump.txt").unwrap_err().to_string();
+        assert!(r.starts_with("/nonexistent/dump.txt: "), "{r}");
+    }
+
+    #[test]
+    fn round_trip() {
+        let mut f = parse_dump("d", SAMPLE.as_bytes()).unwrap().remove(0);
+        f.positions[0] = [0.1 + 0.2, 1.0 / 3.0, 5e-324];
+        f.radii[2] = std::f64::consts::PI * 1e-7;
+        f.omegas = Some(vec![[1.0, -0.0, 2.5e300]; 3]);
+        f.forces = Some(vec![[f64::MIN_POSITIVE, 3.0, -7.25]; 3]);
+        let mut buf = Vec::new();
+        write_dump(&mut buf, &f).unwrap();
+        write_dump(&mut buf, &f).unwrap();
+        let back = parse_dump("d", &buf).unwrap();
+        assert_eq!(back.len(), 2);
+        assert_eq!(back[0], f);
+        assert_eq!(back[0].positions[0][0].to_bits(), (0.1f64 + 0.2).to_bits());
+    }
+
+    #[test]
+    fn never_panics_on_mutations() {
+        let base = SAMPLE.as_bytes();
+        let mut s = 0x1234_5678_9abc_def0u64;
+        let mut rnd = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            s
+        };
+        let alphabet = b" \n\t0123456789.-+eEpfxyzITEM:ATOMSNUBRO\xff";
+        for _ in 0..20_000 {
+            let mut b = base.to_vec();
+            for _ in 0..1 + rnd() % 4 {
+                let k = (rnd() as usize) % b.len().max(1);
+                match rnd() % 4 {
+                    0 => b[k] = alphabet[(rnd() as usize) % alphabet.len()],
+                    1 => {
+                        b.remove(k);
+                    }
+                    2 => b.insert(k, alphabet[(rnd() as usize) % alphabet.len()]),
+                    _ => b.truncate(k),
+                }
+                if b.is_empty() {
+                    break;
+                }
+            }
+            let _ = parse_dump("m", &b);
+        }
+        // huge atom counts must not allocate absurdly
+        let e = err(&SAMPLE.replace("NUMBER OF ATOMS\n3", "NUMBER OF ATOMS\n99999999999"));
+        assert!(e.contains("lines followed"), "{e}");
+    }
+}

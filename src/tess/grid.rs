@@ -1,0 +1,622 @@
+//! Spatial grid and the nearest-first neighbour search that cuts each cell.
+//!
+//! Search strategy (Voro++ style):
+//! 1. Blocks within Chebyshev radius [`K0`] of the home block are visited in
+//!    order of their minimal possible distance `D` from the home block.
+//!    A neighbour at distance `d` has its radical plane at distance
+//!    `(d² + R_i² − R_j²)/(2d) >= (d² + R_i² − R_max²)/(2d)` from the centre
+//!    (increasing in `d`), so no sphere at distance `>= d_c` with
+//!    `d_c = r + sqrt(r² + R_max² − R_i²)` can cut a cell whose farthest vertex
+//!    is at distance `r`. The list is sorted by `D`, so the first block with
+//!    `D >= d_c` ends the phase.
+//! 2. If `d_c` exceeds the distance covered by phase 1 (large cells: dilute
+//!    regions, cells reaching far walls), the remaining blocks are enumerated
+//!    with a separable bound: a sphere at relative position `p` can cut only
+//!    if `|p|²/2 − max_v p·v < (R_max² − R_i²)/2`, and `max_v p·v` is bounded
+//!    using the cell's bounding box, which splits into one term per axis.
+//!    This only visits blocks that can possibly contain a cutter, so cells
+//!    that reach a distant wall stay cheap.
+
+use super::cell::{Clip, Poly, dot};
+use super::{FaceSource, TessInput};
+
+/// Chebyshev radius (in blocks) of the sorted, precomputed offset list.
+const K0: i32 = 2;
+/// Target mean number of spheres per grid block.
+const PER_BLOCK: f64 = 2.0;
+/// Relative tolerance of the plane test. The signed value `s = n·v − rhs`
+/// (with `|n| = d`, the centre distance) is compared to
+/// `EPS_REL · d · max(r, d)` where `r` is the current cell radius: i.e. vertices
+/// closer than ~`1e-11 · r` to the plane count as lying on it. Vertex
+/// coordinates carry rounding errors of order `1e-16 · r`, so this is far above
+/// noise, yet far below physical features (a `1e-9` relative perturbation of a
+/// lattice is resolved, then removed by the filters).
+pub(crate) const EPS_REL: f64 = 1e-11;
+
+pub(crate) struct Grid {
+    pub pos: Vec<[f64; 3]>,
+    pub radii: Vec<f64>,
+    pub periodic: [bool; 3],
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    len: [f64; 3],
+    glo: [f64; 3],
+    bs: [f64; 3],
+    nb: [i32; 3],
+    start: Vec<u32>,
+    /// x, y, z, R² in block order
+    pts: Vec<[f64; 4]>,
+    ids: Vec<u32>,
+    offsets: Vec<([i32; 3], f64)>,
+    /// distance covered by phase 1 (lower bound of D for blocks outside it)
+    phase1_reach: f64,
+    r2max: f64,
+}
+
+/// Result of computing one cell.
+pub(crate) enum CellOutcome {
+    Ok,
+    Empty,
+    /// Tolerance retries were exhausted; the cell is usable but some planes
+    /// could not be applied.
+    Degenerate,
+}
+
+impl Grid {
+    /// `input` must be validated already; positions are wrapped here.
+    pub fn new(input: &TessInput) -> Grid {
+        let n = input.positions.len();
+        let mut pos = Vec::with_capacity(n);
+        for p in input.positions {
+            let mut q = *p;
+            for a in 0..3 {
+                if input.periodic[a] {
+                    let l = input.hi[a] - input.lo[a];
+                    let mut x = input.lo[a] + (q[a] - input.lo[a]).rem_euclid(l);
+                    if x >= input.hi[a] || x < input.lo[a] {
+                        x = input.lo[a];
+                    }
+                    q[a] = x;
+                }
+            }
+            pos.push(q);
+        }
+        let len = [0, 1, 2].map(|a| input.hi[a] - input.lo[a]);
+        // grid extent: whole box on periodic axes, particle extent otherwise
+        let mut glo = input.lo;
+        let mut ghi = input.hi;
+        for a in 0..3 {
+            if !input.periodic[a] && n > 0 {
+                let mn = pos.iter().map(|p| p[a]).fold(f64::INFINITY, f64::min);
+                let mx = pos.iter().map(|p| p[a]).fold(f64::NEG_INFINITY, f64::max);
+                let pad = 1e-9 * len[a].max(f64::MIN_POSITIVE);
+                glo[a] = mn - pad;
+                ghi[a] = mx + pad;
+            }
+        }
+        let glen = [0, 1, 2].map(|a| ghi[a] - glo[a]);
+        let vol: f64 = glen.iter().product();
+        let mut target = (vol * PER_BLOCK / n.max(1) as f64).cbrt();
+        let mut nb = [1i32; 3];
+        // thin axes clamp to one block, which can inflate the block count in
+        // quasi-2D boxes: enlarge the blocks until there are at most ~n/2
+        for _ in 0..200 {
+            for a in 0..3 {
+                let k = (glen[a] / target).floor();
+                nb[a] = if k.is_finite() {
+                    k.clamp(1.0, 2048.0) as i32
+                } else {
+                    1
+                };
+            }
+            let total = nb.iter().map(|&k| k as u64).product::<u64>();
+            if total <= n as u64 / 2 + 64 {
+                break;
+            }
+            target *= 1.25;
+        }
+        let bs = [0, 1, 2].map(|a| glen[a] / nb[a] as f64);
+        let nblocks = (nb[0] * nb[1] * nb[2]) as usize;
+        let block_of = |p: &[f64; 3]| -> usize {
+            let mut b = [0i32; 3];
+            for a in 0..3 {
+                let k = ((p[a] - glo[a]) / bs[a]).floor();
+                b[a] = if k.is_finite() {
+                    (k as i64).clamp(0, nb[a] as i64 - 1) as i32
+                } else {
+                    0
+                };
+            }
+            ((b[2] * nb[1] + b[1]) * nb[0] + b[0]) as usize
+        };
+        let mut count = vec![0u32; nblocks + 1];
+        let blk: Vec<usize> = pos.iter().map(block_of).collect();
+        for &b in &blk {
+            count[b + 1] += 1;
+        }
+        for k in 0..nblocks {
+            count[k + 1] += count[k];
+        }
+        let start = count.clone();
+        let mut fill = count;
+        let mut pts = vec![[0.0; 4]; n];
+        let mut ids = vec![0u32; n];
+        for (i, &b) in blk.iter().enumerate() {
+            let k = fill[b] as usize;
+            fill[b] += 1;
+            let p = pos[i];
+            let r = input.radii[i];
+            pts[k] = [p[0], p[1], p[2], r * r];
+            ids[k] = i as u32;
+        }
+        let mut offsets = Vec::new();
+        for oz in -K0..=K0 {
+            for oy in -K0..=K0 {
+                for ox in -K0..=K0 {
+                    let o = [ox, oy, oz];
+                    let mut d2 = 0.0;
+                    for a in 0..3 {
+                        let g = (o[a].abs() - 1).max(0) as f64 * bs[a];
+                        d2 += g * g;
+                    }
+                    offsets.push((o, d2));
+                }
+            }
+        }
+        offsets.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let phase1_reach = K0 as f64 * bs[0].min(bs[1]).min(bs[2]);
+        let r2max = input.radii.iter().map(|r| r * r).fold(0.0, f64::max);
+        Grid {
+            pos,
+            radii: input.radii.to_vec(),
+            periodic: input.periodic,
+            lo: input.lo,
+            hi: input.hi,
+            len,
+            glo,
+            bs,
+            nb,
+            start,
+            pts,
+            ids,
+            offsets,
+            phase1_reach,
+            r2max,
+        }
+    }
+
+    #[inline]
+    fn home(&self, p: [f64; 3]) -> [i32; 3] {
+        let mut b = [0i32; 3];
+        for a in 0..3 {
+            let k = ((p[a] - self.glo[a]) / self.bs[a]).floor();
+            b[a] = if k.is_finite() {
+                (k as i64).clamp(0, self.nb[a] as i64 - 1) as i32
+            } else {
+                0
+            };
+        }
+        b
+    }
+
+    /// Compute the cell of sphere `i` into `poly`. If a clip reports an
+    /// inconsistent topology, the cell is recomputed with the tolerance
+    /// multiplied by 100, then 10⁴; on the last try failing planes are
+    /// skipped and the cell is reported as degenerate.
+    pub fn compute(&self, i: usize, poly: &mut Poly) -> CellOutcome {
+        let mut mul = 1.0;
+        for attempt in 0..3 {
+            let last = attempt == 2;
+            match self.compute_once(i, poly, mul, last) {
+                Some(o) => return o,
+                None => mul *= 100.0,
+            }
+        }
+        CellOutcome::Degenerate
+    }
+
+    /// `None` = a clip failed (retry with a larger tolerance). With
+    /// `skip_failures`, failing planes are skipped and `Degenerate` returned.
+    fn compute_once(
+        &self,
+        i: usize,
+        poly: &mut Poly,
+        tol_mul: f64,
+        skip_failures: bool,
+    ) -> Option<CellOutcome> {
+        let xi = self.pos[i];
+        let ri2 = self.radii[i] * self.radii[i];
+        let mut lo = [0.0; 3];
+        let mut hi = [0.0; 3];
+        let mut src = [FaceSource::Grain(i as u32); 6];
+        for a in 0..3 {
+            if self.periodic[a] {
+                // the radical plane with the own periodic image is at L/2
+                lo[a] = -0.5 * self.len[a];
+                hi[a] = 0.5 * self.len[a];
+            } else {
+                lo[a] = self.lo[a] - xi[a];
+                hi[a] = self.hi[a] - xi[a];
+                src[2 * a] = FaceSource::Boundary {
+                    axis: a as u8,
+                    upper: false,
+                };
+                src[2 * a + 1] = FaceSource::Boundary {
+                    axis: a as u8,
+                    upper: true,
+                };
+            }
+        }
+        poly.reset_box(lo, hi, src);
+        let mut st = SearchState {
+            rmax2: poly.max_r2(),
+            dc2: 0.0,
+            degenerate: false,
+        };
+        st.update_dc(ri2, self.r2max);
+        let home = self.home(xi);
+
+        // phase 1a: the blocks adjacent to the home block (D = 0), cut in
+        // order of increasing plane distance (far fewer cuts than block order)
+        let mut cands = std::mem::take(&mut poly.cands);
+        let mut keys = std::mem::take(&mut poly.keys);
+        cands.clear();
+        keys.clear();
+        let mut first = 0;
+        while first < self.offsets.len() && self.offsets[first].1 == 0.0 {
+            let o = self.offsets[first].0;
+            let u = [home[0] + o[0], home[1] + o[1], home[2] + o[2]];
+            if let BlockResult::Empty = self.gather_block(i, xi, ri2, u, &mut cands) {
+                poly.cands = cands;
+                poly.keys = keys;
+                return Some(CellOutcome::Empty);
+            }
+            first += 1;
+        }
+        // sort by plane distance: key = order-preserving bits of the f32
+        // plane distance (upper 32 bits) | candidate index
+        for (k, c) in cands.iter().enumerate() {
+            let h = (c.key as f32).to_bits();
+            let h = if h >> 31 == 1 { !h } else { h | 0x8000_0000 };
+            keys.push(((h as u64) << 32) | k as u64);
+        }
+        keys.sort_unstable();
+        for &key in &keys {
+            let c = &cands[(key & 0xffff_ffff) as usize];
+            match try_cut(
+                c.p,
+                c.rhs,
+                c.d2,
+                c.j,
+                poly,
+                &mut st,
+                ri2,
+                self.r2max,
+                tol_mul,
+                skip_failures,
+            ) {
+                BlockResult::Continue => {}
+                BlockResult::Empty => {
+                    poly.cands = cands;
+                    poly.keys = keys;
+                    return Some(CellOutcome::Empty);
+                }
+                BlockResult::Failed => {
+                    poly.cands = cands;
+                    poly.keys = keys;
+                    return None;
+                }
+            }
+        }
+        poly.cands = cands;
+        poly.keys = keys;
+        // phase 1b: the rest of the sorted offsets
+        for &(o, d2) in &self.offsets[first..] {
+            if d2 >= st.dc2 {
+                break;
+            }
+            let u = [home[0] + o[0], home[1] + o[1], home[2] + o[2]];
+            // exact distance from the centre to the (unwrapped) block
+            let mut e2 = 0.0;
+            for a in 0..3 {
+                let b0 = self.glo[a] + u[a] as f64 * self.bs[a] - xi[a];
+                let g = if b0 > 0.0 {
+                    b0
+                } else {
+                    (-(b0 + self.bs[a])).max(0.0)
+                };
+                e2 += g * g;
+            }
+            if e2 >= st.dc2 {
+                continue;
+            }
+            match self.cut_block(i, xi, ri2, u, poly, &mut st, tol_mul, skip_failures) {
+                BlockResult::Continue => {}
+                BlockResult::Empty => return Some(CellOutcome::Empty),
+                BlockResult::Failed => return None,
+            }
+        }
+        // Blocks left in the list have D >= d_c (or the list was exhausted);
+        // blocks outside it have D >= phase1_reach.
+        if st.dc2.sqrt() > self.phase1_reach {
+            // phase 2: separable bounding-box criterion
+            let (vmin, vmax) = poly.aabb();
+            let thr = 0.5 * (self.r2max - ri2) * (1.0 + 1e-12) + 1e-300;
+            let mut gmin = [0.0; 3];
+            let mut m = [0.0; 3];
+            for a in 0..3 {
+                let up = vmax[a].max(0.0);
+                let dn = (-vmin[a]).max(0.0);
+                gmin[a] = -0.5 * up.max(dn).powi(2);
+                m[a] = vmax[a].abs().max(vmin[a].abs());
+            }
+            let mut lists: [Vec<(i32, f64)>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+            for a in 0..3 {
+                let c = thr - (gmin[0] + gmin[1] + gmin[2] - gmin[a]);
+                let t = m[a] + (m[a] * m[a] + 2.0 * c).max(0.0).sqrt();
+                let mut u0 = ((xi[a] - t - self.glo[a]) / self.bs[a]).floor() as i64;
+                let mut u1 = ((xi[a] + t - self.glo[a]) / self.bs[a]).floor() as i64;
+                if !self.periodic[a] {
+                    u0 = u0.max(0);
+                    u1 = u1.min(self.nb[a] as i64 - 1);
+                }
+                // guard against absurd ranges
+                u0 = u0.max(home[a] as i64 - 1_000_000);
+                u1 = u1.min(home[a] as i64 + 1_000_000);
+                for u in u0..=u1 {
+                    let b0 = self.glo[a] + u as f64 * self.bs[a] - xi[a];
+                    let b1 = b0 + self.bs[a];
+                    let g = g_min(b0, b1, vmin[a], vmax[a]);
+                    if g < c {
+                        lists[a].push((u as i32, g));
+                    }
+                }
+            }
+            let gz_min = lists[2].iter().map(|e| e.1).fold(f64::INFINITY, f64::min);
+            let gy_min = lists[1].iter().map(|e| e.1).fold(f64::INFINITY, f64::min);
+            for &(ux, gx) in &lists[0] {
+                if gx + gy_min + gz_min >= thr {
+                    continue;
+                }
+                for &(uy, gy) in &lists[1] {
+                    if gx + gy + gz_min >= thr {
+                        continue;
+                    }
+                    for &(uz, gz) in &lists[2] {
+                        if gx + gy + gz >= thr {
+                            continue;
+                        }
+                        let u = [ux, uy, uz];
+                        let cheb = (0..3).map(|a| (u[a] - home[a]).abs()).max().unwrap();
+                        if cheb <= K0 {
+                            continue;
+                        }
+                        match self.cut_block(i, xi, ri2, u, poly, &mut st, tol_mul, skip_failures) {
+                            BlockResult::Continue => {}
+                            BlockResult::Empty => return Some(CellOutcome::Empty),
+                            BlockResult::Failed => return None,
+                        }
+                    }
+                }
+            }
+        }
+        Some(if st.degenerate {
+            CellOutcome::Degenerate
+        } else {
+            CellOutcome::Ok
+        })
+    }
+
+    /// Storage range, position offset and zero-shift flag of the (unwrapped)
+    /// block `u`; `None` outside the grid on a bounded axis.
+    #[inline]
+    fn block(&self, xi: [f64; 3], u: [i32; 3]) -> Option<(usize, usize, [f64; 3], bool)> {
+        let mut b = [0i32; 3];
+        let mut shift = [0.0; 3];
+        for a in 0..3 {
+            let n = self.nb[a];
+            if u[a] >= 0 && u[a] < n {
+                b[a] = u[a];
+            } else if self.periodic[a] {
+                let q = u[a].div_euclid(n);
+                b[a] = u[a] - q * n;
+                shift[a] = q as f64 * self.len[a];
+            } else {
+                return None;
+            }
+        }
+        let zero_shift = shift == [0.0; 3];
+        let bi = ((b[2] * self.nb[1] + b[1]) * self.nb[0] + b[0]) as usize;
+        let off = [shift[0] - xi[0], shift[1] - xi[1], shift[2] - xi[2]];
+        Some((
+            self.start[bi] as usize,
+            self.start[bi + 1] as usize,
+            off,
+            zero_shift,
+        ))
+    }
+
+    /// Cut the cell by all spheres of the (unwrapped) block `u`.
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn cut_block(
+        &self,
+        i: usize,
+        xi: [f64; 3],
+        ri2: f64,
+        u: [i32; 3],
+        poly: &mut Poly,
+        st: &mut SearchState,
+        tol_mul: f64,
+        skip_failures: bool,
+    ) -> BlockResult {
+        let Some((s0, s1, off, zero_shift)) = self.block(xi, u) else {
+            return BlockResult::Continue;
+        };
+        for k in s0..s1 {
+            let q = self.pts[k];
+            let p = [q[0] + off[0], q[1] + off[1], q[2] + off[2]];
+            let d2 = dot(p, p);
+            if d2 >= st.dc2 {
+                continue;
+            }
+            let rhs = 0.5 * (d2 + ri2 - q[3]);
+            let j = self.ids[k];
+            if d2 == 0.0 {
+                match coincident(i, j, zero_shift, ri2, q[3]) {
+                    BlockResult::Continue => continue,
+                    r => return r,
+                }
+            }
+            match try_cut(
+                p,
+                rhs,
+                d2,
+                j,
+                poly,
+                st,
+                ri2,
+                self.r2max,
+                tol_mul,
+                skip_failures,
+            ) {
+                BlockResult::Continue => {}
+                r => return r,
+            }
+        }
+        BlockResult::Continue
+    }
+
+    /// Gather the spheres of block `u` as candidates (sorted later).
+    #[inline]
+    fn gather_block(
+        &self,
+        i: usize,
+        xi: [f64; 3],
+        ri2: f64,
+        u: [i32; 3],
+        cands: &mut Vec<Cand>,
+    ) -> BlockResult {
+        let Some((s0, s1, off, zero_shift)) = self.block(xi, u) else {
+            return BlockResult::Continue;
+        };
+        for k in s0..s1 {
+            let q = self.pts[k];
+            let p = [q[0] + off[0], q[1] + off[1], q[2] + off[2]];
+            let d2 = dot(p, p);
+            let rhs = 0.5 * (d2 + ri2 - q[3]);
+            let j = self.ids[k];
+            if d2 == 0.0 {
+                match coincident(i, j, zero_shift, ri2, q[3]) {
+                    BlockResult::Continue => continue,
+                    r => return r,
+                }
+            }
+            // sort key: signed squared plane distance h·|h|, h = rhs / d
+            let key = rhs * rhs.abs() / d2;
+            cands.push(Cand { key, p, rhs, d2, j });
+        }
+        BlockResult::Continue
+    }
+}
+
+/// Candidate plane of phase 1's first group.
+#[derive(Clone, Copy)]
+pub(crate) struct Cand {
+    key: f64,
+    p: [f64; 3],
+    rhs: f64,
+    d2: f64,
+    j: u32,
+}
+
+/// Coincident centres: the larger sphere (ties: lower index) takes
+/// everything; the own centre is skipped.
+#[inline]
+fn coincident(i: usize, j: u32, zero_shift: bool, ri2: f64, rj2: f64) -> BlockResult {
+    if zero_shift && j as usize == i {
+        return BlockResult::Continue;
+    }
+    if rj2 > ri2 || (rj2 == ri2 && (j as usize) < i) {
+        return BlockResult::Empty;
+    }
+    BlockResult::Continue
+}
+
+#[inline]
+#[allow(clippy::too_many_arguments)]
+fn try_cut(
+    p: [f64; 3],
+    rhs: f64,
+    d2: f64,
+    j: u32,
+    poly: &mut Poly,
+    st: &mut SearchState,
+    ri2: f64,
+    r2max: f64,
+    tol_mul: f64,
+    skip_failures: bool,
+) -> BlockResult {
+    // quick reject: plane beyond the farthest vertex
+    if rhs > 0.0 && rhs * rhs >= d2 * st.rmax2 {
+        return BlockResult::Continue;
+    }
+    let tol = EPS_REL * tol_mul * (d2 * st.rmax2.max(d2)).sqrt();
+    match poly.clip(p, rhs, tol, FaceSource::Grain(j)) {
+        Clip::Unchanged => {}
+        Clip::Cut => {
+            st.rmax2 = poly.max_r2();
+            st.update_dc(ri2, r2max);
+        }
+        Clip::Empty => return BlockResult::Empty,
+        Clip::Failed => {
+            if skip_failures {
+                st.degenerate = true;
+            } else {
+                return BlockResult::Failed;
+            }
+        }
+    }
+    BlockResult::Continue
+}
+
+enum BlockResult {
+    Continue,
+    Empty,
+    Failed,
+}
+
+struct SearchState {
+    rmax2: f64,
+    dc2: f64,
+    degenerate: bool,
+}
+
+impl SearchState {
+    #[inline]
+    fn update_dc(&mut self, ri2: f64, r2max: f64) {
+        // d_c = r + sqrt(r² + R_max² − R_i²), slightly enlarged for safety
+        let r = self.rmax2.sqrt();
+        let dc = r + (self.rmax2 + r2max - ri2).max(0.0).sqrt();
+        let dc = dc * (1.0 + 1e-9);
+        self.dc2 = dc * dc;
+    }
+}
+
+/// min over t in [b0, b1] of t²/2 − max(t·vmax, t·vmin).
+#[inline]
+fn g_min(b0: f64, b1: f64, vmin: f64, vmax: f64) -> f64 {
+    let g = |t: f64| 0.5 * t * t - (t * vmax).max(t * vmin);
+    let mut best = g(b0).min(g(b1));
+    // interior stationary points: t = vmax (t ≥ 0 branch), t = vmin (t < 0)
+    if vmax >= 0.0 && vmax > b0 && vmax < b1 {
+        best = best.min(g(vmax));
+    }
+    if vmin < 0.0 && vmin > b0 && vmin < b1 {
+        best = best.min(g(vmin));
+    }
+    if b0 < 0.0 && b1 > 0.0 {
+        best = best.min(0.0);
+    }
+    best
+}
