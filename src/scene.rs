@@ -771,6 +771,7 @@ impl Scene {
                             max_speed: s.compaction_max_speed,
                             form: s.servo_form,
                             area,
+                            approach: true,
                         });
                         servo_plate = Some(1);
                     }

@@ -7,11 +7,13 @@ use super::material::{
 /// Default share of the Rayleigh time taken as the step.
 pub const DEFAULT_RAYLEIGH_FRACTION: f64 = 0.2;
 /// Steps per Hertz contact at the largest expected impact speed.
-pub const STEPS_PER_CONTACT: f64 = 50.0;
+pub const STEPS_PER_CONTACT: f64 = 20.0;
 /// Above this share of T_R a user step is warned about.
 pub const WARN_RAYLEIGH_FRACTION: f64 = 0.35;
 /// Above this share of T_R a user step is refused: explicit Hertz contacts lose stability there.
 pub const MAX_RAYLEIGH_FRACTION: f64 = 1.0;
+/// Fewer steps than this per Hertz contact (at the expected speed) is refused as well.
+pub const MIN_STEPS_PER_CONTACT: f64 = 4.0;
 
 /// What the time-step policy decided and why.
 #[derive(Clone, Debug, PartialEq)]
@@ -26,14 +28,15 @@ pub struct TimeStep {
 pub enum TimeStepError {
     #[error(
         "time step {dt:e} s is {share:.2} × the Rayleigh time {rayleigh:e} s of the smallest grain; \
-         the stable limit is {limit:e} s ({max} × T_R) — use dt ≤ {limit:e} s or omit dt for the automatic step"
+         the stable limit is {limit:e} s (min of 1 × T_R and a quarter of the Hertz contact time {contact:e} s) \
+         — use dt ≤ {limit:e} s or omit dt for the automatic step"
     )]
     TooLarge {
         dt: f64,
         share: f64,
         rayleigh: f64,
         limit: f64,
-        max: f64,
+        contact: f64,
     },
     #[error("time step must be a positive finite number of seconds, got {0}")]
     Invalid(f64),
@@ -59,7 +62,10 @@ pub fn choose_time_step(
         e_eff,
         expected_speed.max(1e-6),
     );
-    let auto = (fraction * t_r).min(t_c / STEPS_PER_CONTACT);
+    // Damped contacts end early (the clamped force reaches zero before the overlap does), so
+    // low restitution takes a step (1 + 4α²) times smaller.
+    let alpha = super::material::damping_alpha(material.restitution);
+    let auto = (fraction * t_r).min(t_c / STEPS_PER_CONTACT) / (1.0 + 4.0 * alpha * alpha);
     match user_dt {
         None => Ok(TimeStep {
             dt: auto,
@@ -72,13 +78,14 @@ pub fn choose_time_step(
                 return Err(TimeStepError::Invalid(dt));
             }
             let share = dt / t_r;
-            if share > MAX_RAYLEIGH_FRACTION {
+            let limit = (MAX_RAYLEIGH_FRACTION * t_r).min(t_c / MIN_STEPS_PER_CONTACT);
+            if dt > limit {
                 return Err(TimeStepError::TooLarge {
                     dt,
                     share,
                     rayleigh: t_r,
-                    limit: MAX_RAYLEIGH_FRACTION * t_r,
-                    max: MAX_RAYLEIGH_FRACTION,
+                    limit,
+                    contact: t_c,
                 });
             }
             let warning = if share > WARN_RAYLEIGH_FRACTION || dt > t_c / 10.0 {
@@ -117,7 +124,7 @@ impl Default for Limits {
     fn default() -> Self {
         Limits {
             max_overlap_ratio: 0.25,
-            max_energy_factor: 1e4,
+            max_energy_factor: 100.0,
             reference_energy: f64::INFINITY,
             check_interval: 10,
         }

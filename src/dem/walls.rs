@@ -27,12 +27,18 @@ pub struct Servo {
     pub form: ServoForm,
     /// Area over which the plate force is spread (the periodic cross-section), m².
     pub area: f64,
+    /// Approach phase: close at `max_speed` until the grains push back with half of P, then
+    /// servo. Saves crawling through a loose packing at the small speed η·P.
+    pub approach: bool,
 }
 
 impl Servo {
     /// Speed at which the plate closes the gap (positive = towards the grains) for the normal
     /// stress `p_wall` the grains exert on it.
     pub fn closing_speed(&self, p_wall: f64) -> f64 {
+        if self.approach && p_wall < 0.5 * self.pressure {
+            return self.max_speed;
+        }
         let v = (self.pressure - p_wall) * self.gain;
         match self.form {
             ServoForm::Clamped => v.clamp(-self.max_speed, self.max_speed),
@@ -69,6 +75,11 @@ impl Plate {
     pub fn apply_servo(&mut self) {
         if let Some(servo) = self.servo {
             let p = self.normal_stress(servo.area);
+            if p >= 0.5 * servo.pressure
+                && let Some(s) = self.servo.as_mut()
+            {
+                s.approach = false;
+            }
             // Closing means moving towards the grains: +z for the bottom plate, −z for the top.
             self.velocity.z = self.facing * servo.closing_speed(p);
         }
@@ -108,6 +119,7 @@ mod tests {
             max_speed: 0.1,
             form,
             area: 0.04,
+            approach: false,
         }
     }
 
@@ -125,6 +137,14 @@ mod tests {
             servo(ServoForm::Seed).closing_speed(1e9),
             (1e4 - 1e9) * 1e-6
         );
+    }
+
+    #[test]
+    fn approach_runs_at_full_speed_until_contact() {
+        let mut s = servo(ServoForm::Clamped);
+        s.approach = true;
+        assert_eq!(s.closing_speed(0.0), 0.1);
+        assert!((s.closing_speed(6e3) - 4e-3).abs() < 1e-12);
     }
 
     #[test]

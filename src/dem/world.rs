@@ -313,6 +313,12 @@ impl World {
             .resize(self.nlist.pairs.len(), PairOut::default());
     }
 
+    /// The force stage alone (pairs, planes, gather, plate totals), for tests and tools: it also
+    /// advances tangential springs by one step of the current velocities.
+    pub fn evaluate_forces(&mut self) {
+        self.compute_forces();
+    }
+
     /// Pair forces, plane forces, gathered per grain in a fixed order; plate totals.
     fn compute_forces(&mut self) -> ChunkStats {
         if self.pair_out.len() != self.nlist.pairs.len() {

@@ -1,0 +1,7 @@
+//! Physics validation of the DEM core: analytic impacts, conservation, objectivity,
+//! determinism, stiff and extreme cases, time-step convergence.
+
+mod conservation;
+mod convergence;
+mod extreme;
+mod impacts;
