@@ -1,14 +1,177 @@
 //! Benchmarks that print figures (speed targets are checked here, never by timed tests).
 
-use anyhow::{Result, bail};
+use crate::dem::material::sphere_volume;
+use crate::dem::packing::{bidisperse_radii, random_sequential};
+use crate::dem::{Domain, Material, World};
+use anyhow::{Context, Result, bail};
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use std::path::Path;
+use std::time::Instant;
 
-pub fn cmd_bench(which: &str, steps: u64, grains: usize) -> Result<()> {
+pub fn cmd_bench(which: &str, steps: u64, grains: usize, checkpoint: Option<&Path>) -> Result<()> {
     match which {
         "engine" => engine(steps, grains),
-        other => bail!("unknown benchmark `{other}` (known: engine)"),
+        "shear" => shear(steps, checkpoint.unwrap_or(Path::new("out/paper/checkpoint.bin"))),
+        "tess" => tess_bench(grains),
+        other => bail!("unknown benchmark `{other}` (known: engine, shear, tess)"),
     }
 }
 
-fn engine(_steps: u64, _grains: usize) -> Result<()> {
-    bail!("engine benchmark not written yet")
+/// Peak resident memory of this process, from /proc (Linux), in MiB.
+pub fn peak_memory_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
+}
+
+/// Times `steps` steps of clones of `world` on 1 and 2 threads; prints particle-steps/s.
+fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> Result<()> {
+    let mut finals = vec![];
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let (rate, w) = pool.install(|| -> Result<(f64, World)> {
+            let mut w = world.clone();
+            w.after_load();
+            // Warm-up (first neighbour build, page faults).
+            for _ in 0..20 {
+                w.step()?;
+            }
+            let builds0 = w.nlist.builds;
+            let t0 = Instant::now();
+            for k in 0..steps {
+                w.step()?;
+                if let Some(v) = shake
+                    && k % 50 == 0
+                {
+                    thermostat(&mut w, v);
+                }
+            }
+            let wall = t0.elapsed().as_secs_f64();
+            let rate = w.len() as f64 * steps as f64 / wall;
+            println!(
+                "{label}: {threads} thread(s): {steps} steps of {} spheres in {wall:.2} s → {:.2} M particle-steps/s ({} neighbour rebuilds, {:.1} contacts per grain)",
+                w.len(),
+                rate / 1e6,
+                w.nlist.builds - builds0,
+                2.0 * w.last_contacts as f64 / w.n_free as f64
+            );
+            Ok((rate, w))
+        })?;
+        finals.push((rate, w));
+    }
+    let same = finals[0].1.pos == finals[1].1.pos;
+    println!("{label}: speed-up 1 → 2 threads ×{:.2}; final states bitwise identical: {same}", finals[1].0 / finals[0].0);
+    if let Some(m) = peak_memory_mib() {
+        println!("{label}: peak resident memory {m:.0} MiB");
+    }
+    Ok(())
+}
+
+/// Rescales grain velocities to r.m.s. `v` (keeps a shaken box shaken).
+fn thermostat(w: &mut World, v: f64) {
+    let n = w.n_free;
+    let rms = ((0..n).map(|i| w.vel[i].length_squared()).sum::<f64>() / n as f64).sqrt();
+    if rms > 0.0 {
+        let f = v / rms;
+        for i in 0..n {
+            w.vel[i] *= f;
+        }
+    }
+}
+
+/// A dense (φ ≈ 0.6), shaken, periodic box of bi-disperse seed grains, built by random insertion
+/// at φ = 0.3 and slow affine compression with dissipation; cached under out/bench/.
+pub fn dense_box(grains: usize) -> Result<World> {
+    let cache = Path::new("out/bench").join(format!("box{grains}.bin"));
+    if let Ok(w) = crate::io::checkpoint::load::<World>(&cache) {
+        return Ok(w);
+    }
+    let m = Material::SEED;
+    let rs = 0.0035;
+    let radii = bidisperse_radii(grains, rs, 1.3, 0.5, 1);
+    let solid: f64 = radii.iter().map(|&r| sphere_volume(r)).sum();
+    let side = (solid / 0.3).cbrt();
+    let domain = Domain {
+        lo: DVec3::ZERO,
+        hi: DVec3::splat(side),
+        periodic: [true; 3],
+    };
+    let pos = random_sequential(&domain, domain.lo, domain.hi, &radii, 1, 100_000)?;
+    let ts = crate::dem::stability::choose_time_step(None, 0.2, rs, 1.3 * rs, &m, 1.0)?;
+    let mut w = World::new(domain, m, ts.dt, 0.2 * rs);
+    w.rayleigh_time = ts.rayleigh_time;
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
+    for (p, &r) in pos.iter().zip(&radii) {
+        w.add_grain(*p, DVec3::new(rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1)), DVec3::ZERO, r);
+    }
+    w.prepare();
+    eprintln!("building a φ = 0.6 box of {grains} grains (cached in {})…", cache.display());
+    let target = (solid / 0.6).cbrt();
+    let factor: f64 = 0.999;
+    while w.domain.hi.x > target {
+        let f = factor.max(target / w.domain.hi.x);
+        w.domain.hi *= f;
+        for p in &mut w.pos {
+            *p *= f;
+        }
+        w.rebuild_neighbors();
+        for _ in 0..10 {
+            w.step()?;
+        }
+        thermostat(&mut w, 0.05);
+    }
+    crate::io::checkpoint::save(&cache, &w)?;
+    Ok(w)
+}
+
+fn engine(steps: u64, grains: usize) -> Result<()> {
+    let w = dense_box(grains)?;
+    let solid: f64 = w.radius.iter().map(|&r| sphere_volume(r)).sum();
+    let l = w.domain.length();
+    println!("engine: periodic box, {} grains, φ = {:.3}, dt = {:.2e} s, shaken at 0.1 m/s r.m.s.", w.n_free, solid / (l.x * l.y * l.z), w.dt);
+    time_threads("engine", &w, steps, Some(0.1))
+}
+
+fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
+    let s = crate::run::resume(checkpoint).with_context(|| {
+        format!("the shear benchmark needs a sheared state: run `fivefold run configs/paper.toml` first (looked for {})", checkpoint.display())
+    })?;
+    let (p, tau, h, phi) = crate::run::observe(&s.world, s.servo_plate);
+    println!(
+        "shear: {} grains + {} plate spheres, dt = {:.2e} s, H = {h:.4} m, φ = {phi:.3}, P_w = {p:.0} Pa, μ_eff = {:.3}",
+        s.world.n_free,
+        s.world.len() - s.world.n_free,
+        s.world.dt,
+        tau / p.max(1e-30)
+    );
+    time_threads("shear", &s.world, steps, None)
+}
+
+fn tess_bench(grains: usize) -> Result<()> {
+    let w = dense_box(grains)?;
+    let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| p.to_array()).collect();
+    let input = crate::tess::TessInput {
+        positions: &pos,
+        radii: &w.radius,
+        lo: w.domain.lo.to_array(),
+        hi: w.domain.hi.to_array(),
+        periodic: w.domain.periodic,
+    };
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let best = pool.install(|| -> Result<f64> {
+            let mut best = f64::INFINITY;
+            for _ in 0..5 {
+                let t0 = Instant::now();
+                let t = crate::tess::tessellate(&input, &crate::tess::Filters::default())?;
+                best = best.min(t0.elapsed().as_secs_f64());
+                std::hint::black_box(t);
+            }
+            Ok(best)
+        })?;
+        println!("tess: {} cells, {threads} thread(s): best of 5 {:.1} ms", pos.len(), best * 1e3);
+    }
+    Ok(())
 }

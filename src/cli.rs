@@ -60,6 +60,9 @@ pub struct BenchArgs {
     /// Number of grains.
     #[arg(long, default_value_t = 18_000)]
     pub grains: usize,
+    /// Checkpoint of a sheared run (the `shear` benchmark); default out/paper/checkpoint.bin.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
 }
 
 pub fn main_with(cli: Cli) -> Result<()> {
@@ -67,7 +70,7 @@ pub fn main_with(cli: Cli) -> Result<()> {
         None => cmd_run(RunArgs::default()),
         Some(Command::Run(a)) => cmd_run(a),
         Some(Command::Convergence { out }) => crate::convergence::cmd_convergence(&out),
-        Some(Command::Bench(a)) => crate::bench::cmd_bench(&a.which, a.steps, a.grains),
+        Some(Command::Bench(a)) => crate::bench::cmd_bench(&a.which, a.steps, a.grains, a.checkpoint.as_deref()),
     }
 }
 

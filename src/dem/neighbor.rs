@@ -11,7 +11,14 @@ use serde::{Deserialize, Serialize};
 pub struct Pair {
     pub i: u32,
     pub j: u32,
+    /// Periodic image of j relative to i, frozen at build time: index into
+    /// [`NeighborList::shifts`] (13 = no shift). Positions are not wrapped between builds, so
+    /// the image stays right and the force loop needs no minimum-image branches.
+    pub image: u8,
 }
+
+/// The image code of a pair with shift (sx, sy, sz) ∈ {−1, 0, 1}³ box lengths.
+pub const NO_SHIFT: u8 = 13;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct NeighborList {
@@ -26,6 +33,8 @@ pub struct NeighborList {
     /// Positions when the list was built (displacement test).
     pub reference: Vec<DVec3>,
     pub builds: u64,
+    /// The 27 image shifts (box lengths times {−1, 0, 1} per periodic axis).
+    pub shifts: Vec<DVec3>,
 }
 
 /// Uniform grid over the domain with cells at least `cell_min` wide.
@@ -165,38 +174,77 @@ impl NeighborList {
             fill[c as usize] += 1;
         }
         let skin = self.skin;
-        let rows: Vec<Vec<u32>> = (0..n)
+        let len = domain.length();
+        assert!(n < (1 << 27), "more than 2^27 spheres");
+        self.shifts = (0..27)
+            .map(|c: i32| DVec3::new(((c % 3) - 1) as f64 * len.x, ((c / 3 % 3) - 1) as f64 * len.y, ((c / 9) - 1) as f64 * len.z))
+            .collect();
+        // Chunks of grains, each a flat list of partners plus row lengths: no allocation per grain.
+        const ROWS: usize = 512;
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(ROWS))
             .into_par_iter()
-            .map(|i| {
+            .map(|c| {
+                let mut flat = Vec::new();
+                let mut lens = Vec::with_capacity(ROWS);
                 let mut row = Vec::new();
-                let pi = pos[i];
-                let ri = radius[i];
-                for &c in &grid.stencil[cell_of[i] as usize] {
-                    let s = cell_start[c as usize] as usize;
-                    let e = cell_start[c as usize + 1] as usize;
-                    for &j in &sorted[s..e] {
-                        let j = j as usize;
-                        if j <= i || !interacts(i, j) {
-                            continue;
-                        }
-                        let reach = ri + radius[j] + skin;
-                        if domain.delta(pi, pos[j]).length_squared() < reach * reach {
-                            row.push(j as u32);
+                for i in c * ROWS..((c + 1) * ROWS).min(n) {
+                    row.clear();
+                    let pi = pos[i];
+                    let ri = radius[i];
+                    for &c in &grid.stencil[cell_of[i] as usize] {
+                        let s = cell_start[c as usize] as usize;
+                        let e = cell_start[c as usize + 1] as usize;
+                        for &j in &sorted[s..e] {
+                            let j = j as usize;
+                            if j <= i || !interacts(i, j) {
+                                continue;
+                            }
+                            let reach = ri + radius[j] + skin;
+                            let d = domain.delta(pi, pos[j]);
+                            if d.length_squared() < reach * reach {
+                                // Which image: the minimum-image vector minus the raw difference.
+                                let off = d - (pos[j] - pi);
+                                let mut code = 0u32;
+                                let mut mul = 1u32;
+                                for k in 0..3 {
+                                    let s = if off[k] > 0.5 * len[k] {
+                                        2
+                                    } else if off[k] < -0.5 * len[k] {
+                                        0
+                                    } else {
+                                        1
+                                    };
+                                    code += s * mul;
+                                    mul *= 3;
+                                }
+                                row.push(j as u32 | (code << 27));
+                            }
                         }
                     }
+                    row.sort_unstable_by_key(|x| x & ((1 << 27) - 1));
+                    flat.extend_from_slice(&row);
+                    lens.push(row.len() as u32);
                 }
-                row.sort_unstable();
-                row
+                (flat, lens)
             })
             .collect();
         self.pairs.clear();
         self.row_start.clear();
         self.row_start.reserve(n + 1);
         self.row_start.push(0);
-        for (i, row) in rows.iter().enumerate() {
-            self.pairs
-                .extend(row.iter().map(|&j| Pair { i: i as u32, j }));
-            self.row_start.push(self.pairs.len() as u32);
+        let mut i = 0u32;
+        for (flat, lens) in &chunks {
+            let mut at = 0usize;
+            for &len in lens {
+                self.pairs.extend(flat[at..at + len as usize].iter().map(|&j| Pair {
+                    i,
+                    j: j & ((1 << 27) - 1),
+                    image: (j >> 27) as u8,
+                }));
+                at += len as usize;
+                self.row_start.push(self.pairs.len() as u32);
+                i += 1;
+            }
         }
         // Transposed index: for each grain, the pairs in which it is j, in pair order.
         self.incoming_start.clear();
@@ -267,20 +315,24 @@ mod tests {
             for j in i + 1..n {
                 let reach = radius[i] + radius[j] + 0.0005;
                 if domain.delta(pos[i], pos[j]).length_squared() < reach * reach {
-                    brute.push(Pair {
-                        i: i as u32,
-                        j: j as u32,
-                    });
+                    brute.push((i as u32, j as u32));
                 }
             }
         }
-        assert_eq!(nl.pairs, brute);
+        let got: Vec<(u32, u32)> = nl.pairs.iter().map(|p| (p.i, p.j)).collect();
+        assert_eq!(got, brute);
+        // The frozen image reproduces the minimum-image vector.
+        for p in &nl.pairs {
+            let (i, j) = (p.i as usize, p.j as usize);
+            let d = pos[j] - pos[i] + nl.shifts[p.image as usize];
+            assert!((d - domain.delta(pos[i], pos[j])).length() < 1e-12);
+        }
         // Transposed index covers every pair exactly once.
         let mut seen = vec![0; nl.pairs.len()];
         for &k in &nl.incoming {
             seen[k as usize] += 1;
         }
         assert!(seen.iter().all(|&c| c == 1));
-        assert_eq!(nl.find(brute[3].i as usize, brute[3].j), Some(3));
+        assert_eq!(nl.find(brute[3].0 as usize, brute[3].1), Some(3));
     }
 }

@@ -187,22 +187,24 @@ impl World {
             self.plane_springs = vec![DVec3::ZERO; self.n_free * self.planes.len()];
         }
         self.rebuild_neighbors();
-        self.compute_forces();
+        self.force_stage(false);
     }
 
     /// One velocity-Verlet step.
     pub fn step(&mut self) -> Result<(), BlowUp> {
-        self.kick();
-        self.drift();
-        self.move_plates();
-        if self.nlist.needs_rebuild(&self.domain, &self.pos) {
+        let moved = self.kick_drift().max(self.move_plates());
+        if moved > (0.5 * self.nlist.skin).powi(2) || self.nlist.reference.len() != self.pos.len() {
             self.rebuild_neighbors();
         }
-        let stats = self.compute_forces();
+        // The second half kick is fused into the gather when no plane adds forces afterwards.
+        let fused = self.planes.is_empty();
+        let stats = self.force_stage(fused);
         for plate in &mut self.plates {
             plate.apply_servo();
         }
-        self.kick();
+        if !fused {
+            self.kick();
+        }
         self.step += 1;
         self.time += self.dt;
         if self.step.is_multiple_of(self.limits.check_interval.max(1)) {
@@ -211,60 +213,102 @@ impl World {
         Ok(())
     }
 
-    /// Half kick of translational and (if any torque exists) angular velocities.
+    /// First half kick and drift in one pass; returns the largest squared displacement of a
+    /// grain since the neighbour list was built.
+    fn kick_drift(&mut self) -> f64 {
+        let h = 0.5 * self.dt;
+        let dt = self.dt;
+        let n = self.n_free;
+        let g = self.gravity;
+        let rotation = self.rotation;
+        let reference = &self.nlist.reference;
+        let have_ref = reference.len() == self.pos.len();
+        let (force, torque, inv_mass, inv_inertia) =
+            (&self.force, &self.torque, &self.inv_mass, &self.inv_inertia);
+        let parts: Vec<f64> = self.pos[..n]
+            .par_chunks_mut(CHUNK)
+            .zip(self.vel[..n].par_chunks_mut(CHUNK))
+            .zip(self.omega[..n].par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((p, v), w))| {
+                let base = c * CHUNK;
+                let mut worst = 0.0f64;
+                for k in 0..p.len() {
+                    let i = base + k;
+                    v[k] += h * (force[i] * inv_mass[i] + g);
+                    if rotation {
+                        w[k] += h * torque[i] * inv_inertia[i];
+                    }
+                    // No wrapping between rebuilds: pairs keep their frozen periodic image.
+                    p[k] += v[k] * dt;
+                    if have_ref {
+                        worst = worst.max((p[k] - reference[i]).length_squared());
+                    }
+                }
+                worst
+            })
+            .collect();
+        parts.into_iter().fold(0.0, f64::max)
+    }
+
+    /// Second half kick (used when plane walls add forces after the gather).
     fn kick(&mut self) {
         let h = 0.5 * self.dt;
         let n = self.n_free;
         let g = self.gravity;
+        let rotation = self.rotation;
+        let (force, torque, inv_mass, inv_inertia) =
+            (&self.force, &self.torque, &self.inv_mass, &self.inv_inertia);
         self.vel[..n]
             .par_chunks_mut(CHUNK)
-            .zip(self.force[..n].par_chunks(CHUNK))
-            .zip(self.inv_mass[..n].par_chunks(CHUNK))
-            .for_each(|((v, f), im)| {
+            .zip(self.omega[..n].par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (v, w))| {
                 for k in 0..v.len() {
-                    v[k] += h * (f[k] * im[k] + g);
-                }
-            });
-        if self.rotation {
-            self.omega[..n]
-                .par_chunks_mut(CHUNK)
-                .zip(self.torque[..n].par_chunks(CHUNK))
-                .zip(self.inv_inertia[..n].par_chunks(CHUNK))
-                .for_each(|((w, t), ii)| {
-                    for k in 0..w.len() {
-                        w[k] += h * t[k] * ii[k];
+                    let i = c * CHUNK + k;
+                    v[k] += h * (force[i] * inv_mass[i] + g);
+                    if rotation {
+                        w[k] += h * torque[i] * inv_inertia[i];
                     }
-                });
-        }
-    }
-
-    fn drift(&mut self) {
-        let dt = self.dt;
-        let n = self.n_free;
-        let domain = self.domain;
-        self.pos[..n]
-            .par_chunks_mut(CHUNK)
-            .zip(self.vel[..n].par_chunks(CHUNK))
-            .for_each(|(p, v)| {
-                for k in 0..p.len() {
-                    p[k] = domain.wrap(p[k] + v[k] * dt);
                 }
             });
     }
 
-    fn move_plates(&mut self) {
+    /// Moves plates rigidly; returns the largest squared displacement of a plate sphere since
+    /// the neighbour list was built.
+    fn move_plates(&mut self) -> f64 {
+        let mut worst = 0.0f64;
+        let have_ref = self.nlist.reference.len() == self.pos.len();
         for plate in &mut self.plates {
             plate.origin += plate.velocity * self.dt;
             for k in 0..plate.count {
                 let s = plate.first + k;
                 self.pos[s] = self.domain.wrap(plate.origin + plate.offsets[k]);
                 self.vel[s] = plate.velocity;
+                if have_ref {
+                    worst = worst.max(
+                        self.domain
+                            .delta(self.nlist.reference[s], self.pos[s])
+                            .length_squared(),
+                    );
+                }
             }
         }
+        worst
     }
 
-    /// Rebuilds the pair list, carrying tangential springs over to surviving pairs.
+    /// Rebuilds the pair list, carrying tangential springs over to surviving pairs. Positions
+    /// are wrapped into the box here (and only here).
     pub fn rebuild_neighbors(&mut self) {
+        let domain = self.domain;
+        for p in &mut self.pos[..self.n_free] {
+            *p = domain.wrap(*p);
+        }
+        for plate in &mut self.plates {
+            for k in 0..plate.count {
+                self.pos[plate.first + k] = domain.wrap(plate.origin + plate.offsets[k]);
+            }
+        }
         let old = if self.tangential {
             Some((
                 std::mem::take(&mut self.nlist.pairs),
@@ -316,17 +360,18 @@ impl World {
     /// The force stage alone (pairs, planes, gather, plate totals), for tests and tools: it also
     /// advances tangential springs by one step of the current velocities.
     pub fn evaluate_forces(&mut self) {
-        self.compute_forces();
+        self.force_stage(false);
     }
 
-    /// Pair forces, plane forces, gathered per grain in a fixed order; plate totals.
-    fn compute_forces(&mut self) -> ChunkStats {
+    /// Pair forces, plane forces, gathered per grain in a fixed order; plate totals. With
+    /// `kick`, the grains' second half kick is applied as each grain's force is gathered.
+    fn force_stage(&mut self, kick: bool) -> ChunkStats {
         if self.pair_out.len() != self.nlist.pairs.len() {
             self.pair_out
                 .resize(self.nlist.pairs.len(), PairOut::default());
         }
         let ctx = PairContext {
-            domain: &self.domain,
+            shifts: &self.nlist.shifts,
             pos: &self.pos,
             vel: &self.vel,
             omega: &self.omega,
@@ -385,11 +430,18 @@ impl World {
         let rows = &self.nlist.row_start;
         let inc_start = &self.nlist.incoming_start;
         let inc = &self.nlist.incoming;
+        let n_free = self.n_free;
+        let h = 0.5 * self.dt;
+        let g = self.gravity;
+        let rotation = self.rotation;
+        let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
         self.force
             .par_chunks_mut(CHUNK)
             .zip(self.torque.par_chunks_mut(CHUNK))
+            .zip(self.vel.par_chunks_mut(CHUNK))
+            .zip(self.omega.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(c, (fs, ts))| {
+            .for_each(|(c, (((fs, ts), vs), ws))| {
                 for k in 0..fs.len() {
                     let i = c * CHUNK + k;
                     let mut f = DVec3::ZERO;
@@ -405,6 +457,12 @@ impl World {
                     }
                     fs[k] = f;
                     ts[k] = t;
+                    if kick && i < n_free {
+                        vs[k] += h * (f * inv_mass[i] + g);
+                        if rotation {
+                            ws[k] += h * t * inv_inertia[i];
+                        }
+                    }
                 }
             });
         if !self.planes.is_empty() {
@@ -486,7 +544,7 @@ impl World {
     fn check(&self, stats: ChunkStats) -> Result<(), BlowUp> {
         let n = self.n_free;
         let cause = || likely_cause(self.dt, self.rayleigh_time);
-        if let Some(i) = (0..n).into_par_iter().find_first(|&i| {
+        if let Some(i) = (0..n).find(|&i| {
             !(self.pos[i].is_finite()
                 && self.vel[i].is_finite()
                 && self.force[i].is_finite()
@@ -579,7 +637,7 @@ impl World {
 }
 
 struct PairContext<'a> {
-    domain: &'a Domain,
+    shifts: &'a [DVec3],
     pos: &'a [DVec3],
     vel: &'a [DVec3],
     omega: &'a [DVec3],
@@ -598,7 +656,11 @@ impl PairContext<'_> {
         st: &mut ChunkStats,
     ) -> PairOut {
         let (i, j) = (pair.i as usize, pair.j as usize);
-        let d = self.domain.delta(self.pos[i], self.pos[j]);
+        let d = if pair.image == super::neighbor::NO_SHIFT {
+            self.pos[j] - self.pos[i]
+        } else {
+            self.pos[j] - self.pos[i] + self.shifts[pair.image as usize]
+        };
         let (ri, rj) = (self.radius[i], self.radius[j]);
         let rsum = ri + rj;
         let dist2 = d.length_squared();

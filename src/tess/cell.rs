@@ -21,6 +21,10 @@
 //! reported as [`Clip::Failed`]; the caller then recomputes the cell with a
 //! larger tolerance.
 
+// The in-place face-loop clip below is the reference used by the tests (brute
+// force); production cells are cut in the dual representation (`dual.rs`).
+#![cfg_attr(not(test), allow(dead_code))]
+
 use super::FaceSource;
 
 #[derive(Clone, Copy, Debug)]
@@ -63,6 +67,12 @@ pub(crate) fn norm(a: [f64; 3]) -> f64 {
 /// A convex polyhedron plus the scratch buffers needed to clip it. One
 /// instance is reused for all cells computed by a thread (no per-cell heap
 /// churn once the buffers have grown).
+///
+/// Clipping works in place: kept vertices keep their indices, removed ones
+/// are marked dead (NaN coordinates, which every vertex test treats as
+/// neither inside nor outside) and their slots are reused by the vertices of
+/// later cuts; only the faces that the plane touches are rewritten (appended
+/// to `loops`, which is compacted when its garbage grows).
 #[derive(Default)]
 pub(crate) struct Poly {
     pub verts: Vec<[f64; 3]>,
@@ -71,16 +81,32 @@ pub(crate) struct Poly {
     /// candidate buffer of the neighbour search (kept here for reuse)
     pub(crate) cands: Vec<super::grid::Cand>,
     pub(crate) keys: Vec<u64>,
+    /// the cell while it is being cut (converted to face loops at the end)
+    pub(crate) dual: super::dual::Dual,
+    /// largest squared distance of a live vertex from the origin (kept up to
+    /// date by [`Poly::clip`])
+    pub rmax2: f64,
     // scratch
     s: Vec<f64>,
-    map: Vec<u32>,
-    crossings: Vec<(u32, u32, u32)>,
+    out: Vec<bool>,
+    /// dead vertex slots
+    free: Vec<u32>,
+    /// per inside vertex: (generation, outside vertex, crossing vertex)
+    cross: Vec<[u32; 3]>,
+    /// further crossings of the same inside vertex: (a, b, crossing)
+    extra: Vec<[u32; 3]>,
+    /// per vertex: (generation, successor on the new face)
+    next: Vec<[u32; 2]>,
     segs: Vec<(u32, u32)>,
-    next: Vec<u32>,
-    nverts: Vec<[f64; 3]>,
-    nfaces: Vec<FaceRec>,
-    nloops: Vec<u32>,
+    /// pending face updates (face, start, len; len 0 = removed)
+    upd: Vec<(u32, u32, u32)>,
+    remap: Vec<u32>,
+    tmp_loops: Vec<u32>,
+    stamp: u32,
+    live_loops: usize,
 }
+
+const DEAD: [f64; 3] = [f64::NAN; 3];
 
 impl Poly {
     /// Reset to the axis-aligned box `[lo, hi]` (relative coordinates) with
@@ -112,6 +138,9 @@ impl Poly {
             });
             self.loops.extend_from_slice(lp);
         }
+        self.live_loops = 24;
+        self.free.clear();
+        self.rmax2 = self.max_r2();
     }
 
     #[inline]
@@ -124,30 +153,20 @@ impl Poly {
         self.verts.iter().map(|v| dot(*v, *v)).fold(0.0, f64::max)
     }
 
-    /// Axis-aligned bounding box of the vertices.
-    pub fn aabb(&self) -> ([f64; 3], [f64; 3]) {
-        let mut lo = [f64::INFINITY; 3];
-        let mut hi = [f64::NEG_INFINITY; 3];
-        for v in &self.verts {
-            for a in 0..3 {
-                lo[a] = lo[a].min(v[a]);
-                hi[a] = hi[a].max(v[a]);
-            }
-        }
-        (lo, hi)
-    }
-
-    /// Keep the half-space `n·v <= rhs`; see the module docs.
+    /// Keep the half-space `n·v <= rhs`; see the module docs. On
+    /// [`Clip::Failed`] the polyhedron is left unchanged.
     pub fn clip(&mut self, n: [f64; 3], rhs: f64, tol: f64, src: FaceSource) -> Clip {
         let nv = self.verts.len();
-        self.s.clear();
+        self.s.resize(nv, 0.0);
+        self.out.resize(nv, false);
         let mut any_out = false;
         let mut any_in = false;
-        for v in &self.verts {
-            let s = dot(n, *v) - rhs;
-            self.s.push(s);
-            any_out |= s > tol;
-            any_in |= s < -tol;
+        for ((v, s), o) in self.verts.iter().zip(&mut self.s).zip(&mut self.out) {
+            let sk = dot(n, *v) - rhs;
+            *s = sk;
+            *o = sk > tol;
+            any_out |= sk > tol;
+            any_in |= sk < -tol;
         }
         if !any_out {
             return Clip::Unchanged;
@@ -157,246 +176,249 @@ impl Poly {
             // has (numerically) zero volume.
             return Clip::Empty;
         }
+        self.cut(nv, tol, src)
+    }
+
+    #[inline(never)]
+    fn cut(&mut self, nv: usize, tol: f64, src: FaceSource) -> Clip {
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.cross.iter_mut().for_each(|c| c[0] = 0);
+            self.next.iter_mut().for_each(|c| c[0] = 0);
+            self.stamp = 1;
+        }
+        let stamp = self.stamp;
+        if self.cross.len() < nv {
+            self.cross.resize(nv, [0; 3]);
+        }
+        let loops0 = self.loops.len();
+        self.extra.clear();
+        self.segs.clear();
+        self.upd.clear();
         let Poly {
             verts,
             faces,
             loops,
             s,
-            map,
-            crossings,
+            out,
+            cross,
+            extra,
             segs,
-            next,
-            nverts,
-            nfaces,
-            nloops,
+            upd,
             ..
         } = self;
-        let r = clip_faces(
-            &verts[..nv],
-            faces,
-            loops,
-            &s[..nv],
-            tol,
-            src,
-            Work {
-                map,
-                crossings,
-                segs,
-                next,
-                nverts,
-                nfaces,
-                nloops,
-            },
-        );
-        if r == Clip::Cut {
-            std::mem::swap(&mut self.verts, &mut self.nverts);
-            std::mem::swap(&mut self.faces, &mut self.nfaces);
-            std::mem::swap(&mut self.loops, &mut self.nloops);
-        }
-        r
-    }
-}
-
-/// Output buffers of [`clip_faces`] (separate `&mut` arguments so the
-/// optimiser knows they do not alias).
-struct Work<'a> {
-    map: &'a mut Vec<u32>,
-    crossings: &'a mut Vec<(u32, u32, u32)>,
-    segs: &'a mut Vec<(u32, u32)>,
-    next: &'a mut Vec<u32>,
-    nverts: &'a mut Vec<[f64; 3]>,
-    nfaces: &'a mut Vec<FaceRec>,
-    nloops: &'a mut Vec<u32>,
-}
-
-/// The body of [`Poly::clip`] once some vertices are known to be outside.
-#[inline(never)]
-fn clip_faces(
-    verts: &[[f64; 3]],
-    faces: &[FaceRec],
-    loops: &[u32],
-    s: &[f64],
-    tol: f64,
-    src: FaceSource,
-    w: Work<'_>,
-) -> Clip {
-    let Work {
-        map,
-        crossings,
-        segs,
-        next,
-        nverts,
-        nfaces,
-        nloops,
-    } = w;
-    map.clear();
-    nverts.clear();
-    let mut kept = 0u32;
-    map.extend(s.iter().map(|&sk| {
-        if sk <= tol {
-            kept += 1;
-            kept - 1
-        } else {
-            u32::MAX
-        }
-    }));
-    nverts.reserve(verts.len() + 16);
-    nverts.extend(
-        verts
-            .iter()
-            .zip(s)
-            .filter(|&(_, &sk)| sk <= tol)
-            .map(|(v, _)| *v),
-    );
-    nloops.clear();
-    nloops.reserve(loops.len() + 32);
-    let map = &map[..];
-    crossings.clear();
-    crossings.resize(verts.len(), (u32::MAX, 0, 0));
-    segs.clear();
-    nfaces.clear();
-    nloops.clear();
-
-    for f in faces {
-        let lp = &loops[f.start as usize..(f.start + f.len) as usize];
-        let m = lp.len();
-        let start = nloops.len();
-        // fast paths: face entirely kept / entirely removed
-        let nout = lp.iter().filter(|&&v| map[v as usize] == u32::MAX).count();
-        if nout == 0 {
-            nloops.extend(lp.iter().map(|&v| map[v as usize]));
-            nfaces.push(FaceRec {
-                start: start as u32,
-                len: m as u32,
-                src: f.src,
-            });
-            continue;
-        }
-        if nout == m {
-            continue;
-        }
-        let k0 = lp
-            .iter()
-            .position(|&v| map[v as usize] != u32::MAX)
-            .unwrap_or(0);
-        let mut pending_exit = u32::MAX;
-        let mut a = lp[k0] as usize;
-        let mut a_out = false;
-        for step in 0..m {
-            let mut kb = k0 + step + 1;
-            if kb >= m {
-                kb -= m;
+        let s = &s[..nv];
+        let out = &out[..nv];
+        let mut failed = false;
+        'faces: for (fi, f) in faces.iter().enumerate() {
+            let (f0, m) = (f.start as usize, f.len as usize);
+            let mut nout = 0;
+            for k in f0..f0 + m {
+                nout += out[loops[k] as usize] as usize;
             }
-            let b = lp[kb] as usize;
-            let b_out = map[b] == u32::MAX;
-            if !a_out {
-                nloops.push(map[a]);
-                if b_out {
-                    // exit point
-                    let p = if s[a] >= -tol {
-                        map[a]
+            if nout == 0 {
+                continue;
+            }
+            if nout == m {
+                upd.push((fi as u32, 0, 0));
+                continue;
+            }
+            let mut k0 = 0;
+            while out[loops[f0 + k0] as usize] {
+                k0 += 1;
+            }
+            let start = loops.len();
+            let mut pending_exit = u32::MAX;
+            let mut a = loops[f0 + k0] as usize;
+            let mut a_out = false;
+            for step in 0..m {
+                let mut kb = k0 + step + 1;
+                if kb >= m {
+                    kb -= m;
+                }
+                let b = loops[f0 + kb] as usize;
+                let b_out = out[b];
+                if !a_out {
+                    loops.push(a as u32);
+                    if b_out {
+                        // exit point
+                        let p = if s[a] >= -tol {
+                            a as u32
+                        } else {
+                            let p = crossing(cross, extra, verts, s, stamp, a, b);
+                            loops.push(p);
+                            p
+                        };
+                        pending_exit = p;
+                    }
+                } else if !b_out {
+                    // entry point
+                    let p = if s[b] >= -tol {
+                        b as u32
                     } else {
-                        let p = crossing(crossings, nverts, verts, s, a, b);
-                        nloops.push(p);
+                        let p = crossing(cross, extra, verts, s, stamp, b, a);
+                        loops.push(p);
                         p
                     };
-                    pending_exit = p;
+                    if pending_exit == u32::MAX {
+                        failed = true;
+                        break 'faces;
+                    }
+                    if p != pending_exit {
+                        // new face runs entry -> exit (opposite to this face)
+                        segs.push((p, pending_exit));
+                    }
+                    pending_exit = u32::MAX;
                 }
-            } else if !b_out {
-                // entry point
-                let p = if s[b] >= -tol {
-                    map[b]
-                } else {
-                    let p = crossing(crossings, nverts, verts, s, b, a);
-                    nloops.push(p);
-                    p
-                };
-                if pending_exit == u32::MAX {
-                    return Clip::Failed;
-                }
-                if p != pending_exit {
-                    // new face runs entry -> exit (opposite to this face)
-                    segs.push((p, pending_exit));
-                }
-                pending_exit = u32::MAX;
+                a = b;
+                a_out = b_out;
             }
-            a = b;
-            a_out = b_out;
+            let len = loops.len() - start;
+            if len >= 3 {
+                upd.push((fi as u32, start as u32, len as u32));
+            } else {
+                upd.push((fi as u32, 0, 0));
+            }
         }
-        let len = nloops.len() - start;
-        if len >= 3 {
-            nfaces.push(FaceRec {
-                start: start as u32,
-                len: len as u32,
-                src: f.src,
-            });
+        // Chain the segments into the new face.
+        let nseg = segs.len();
+        let new_start = loops.len();
+        if !failed && nseg >= 3 {
+            let next = &mut self.next;
+            if next.len() < verts.len() {
+                next.resize(verts.len(), [0; 2]);
+            }
+            for &(from, to) in segs.iter() {
+                let slot = &mut next[from as usize];
+                if slot[0] == stamp {
+                    failed = true;
+                    break;
+                }
+                *slot = [stamp, to];
+            }
+            if !failed {
+                let first = segs[0].0;
+                let mut cur = first;
+                let mut count = 0;
+                loop {
+                    loops.push(cur);
+                    count += 1;
+                    let e = next[cur as usize];
+                    if e[0] != stamp || count > nseg {
+                        failed = true;
+                        break;
+                    }
+                    cur = e[1];
+                    if cur == first {
+                        break;
+                    }
+                }
+                if count != nseg {
+                    failed = true;
+                }
+            }
         } else {
-            nloops.truncate(start);
+            failed = true;
         }
+        if failed {
+            verts.truncate(nv);
+            loops.truncate(loops0);
+            return Clip::Failed;
+        }
+        let new_len = loops.len() - new_start;
+        // apply the face updates
+        let mut removed_any = false;
+        let mut live = self.live_loops;
+        for &(fi, st, len) in upd.iter() {
+            let f = &mut faces[fi as usize];
+            live -= f.len as usize;
+            live += len as usize;
+            f.start = st;
+            f.len = len;
+            removed_any |= len == 0;
+        }
+        if removed_any {
+            faces.retain(|f| f.len != 0);
+        }
+        faces.push(FaceRec {
+            start: new_start as u32,
+            len: new_len as u32,
+            src,
+        });
+        live += new_len;
+        self.live_loops = live;
+        // kill the outside vertices, move the new ones into free slots
+        for (k, &o) in out.iter().enumerate() {
+            if o {
+                verts[k] = DEAD;
+                self.free.push(k as u32);
+            }
+        }
+        let nnew = verts.len() - nv;
+        let nmove = nnew.min(self.free.len());
+        if nmove > 0 {
+            let remap = &mut self.remap;
+            remap.clear();
+            remap.resize(nnew, u32::MAX);
+            for id in (verts.len() - nmove..verts.len()).rev() {
+                let slot = self.free.pop().unwrap();
+                verts[slot as usize] = verts[id];
+                remap[id - nv] = slot;
+            }
+            verts.truncate(verts.len() - nmove);
+            for v in &mut loops[loops0..] {
+                if *v as usize >= nv {
+                    let r = remap[*v as usize - nv];
+                    if r != u32::MAX {
+                        *v = r;
+                    }
+                }
+            }
+        }
+        // rmax2 over the live vertices
+        self.rmax2 = verts.iter().map(|v| dot(*v, *v)).fold(0.0, f64::max);
+        if loops.len() > 2 * live + 64 {
+            self.compact_loops();
+        }
+        Clip::Cut
     }
 
-    // Chain the segments into the new face.
-    let nseg = segs.len();
-    if nseg < 3 {
-        return Clip::Failed;
-    }
-    next.clear();
-    next.resize(nverts.len(), u32::MAX);
-    for &(from, to) in segs.iter() {
-        let slot = &mut next[from as usize];
-        if *slot != u32::MAX {
-            return Clip::Failed;
+    fn compact_loops(&mut self) {
+        let t = &mut self.tmp_loops;
+        t.clear();
+        for f in &mut self.faces {
+            let st = t.len() as u32;
+            t.extend_from_slice(&self.loops[f.start as usize..(f.start + f.len) as usize]);
+            f.start = st;
         }
-        *slot = to;
+        std::mem::swap(&mut self.loops, &mut self.tmp_loops);
     }
-    let start = nloops.len();
-    let first = segs[0].0;
-    let mut cur = first;
-    let mut count = 0;
-    loop {
-        nloops.push(cur);
-        count += 1;
-        cur = next[cur as usize];
-        if cur == u32::MAX || count > nseg {
-            return Clip::Failed;
-        }
-        if cur == first {
-            break;
-        }
-    }
-    if count != nseg {
-        return Clip::Failed;
-    }
-    nfaces.push(FaceRec {
-        start: start as u32,
-        len: count as u32,
-        src,
-    });
-    Clip::Cut
 }
 
 /// New vertex on edge (inside vertex `a`, outside vertex `b`), shared by the
 /// two faces of the edge (same canonical key, same arithmetic).
 #[inline]
 fn crossing(
-    cache: &mut Vec<(u32, u32, u32)>,
-    nverts: &mut Vec<[f64; 3]>,
-    verts: &[[f64; 3]],
+    cache: &mut [[u32; 3]],
+    extra: &mut Vec<[u32; 3]>,
+    verts: &mut Vec<[f64; 3]>,
     s: &[f64],
+    stamp: u32,
     a: usize,
     b: usize,
 ) -> u32 {
     // `cache[a]` holds the first crossing created from inside vertex `a`
-    // (the usual case: one outside neighbour); further ones are appended
-    // after the first `verts.len()` slots and searched linearly.
+    // (the usual case: one outside neighbour); further ones go to `extra`
+    // and are searched linearly.
     let first = cache[a];
-    if first.0 == b as u32 {
-        return first.1;
-    }
-    if first.0 != u32::MAX {
-        for &(ca, cb, p) in &cache[verts.len()..] {
-            if ca as usize == a && cb as usize == b {
-                return p;
+    let have = first[0] == stamp;
+    if have {
+        if first[1] == b as u32 {
+            return first[2];
+        }
+        for e in extra.iter() {
+            if e[0] as usize == a && e[1] as usize == b {
+                return e[2];
             }
         }
     }
@@ -408,12 +430,12 @@ fn crossing(
         va[1] + t * (vb[1] - va[1]),
         va[2] + t * (vb[2] - va[2]),
     ];
-    let id = nverts.len() as u32;
-    nverts.push(p);
-    if first.0 == u32::MAX {
-        cache[a] = (b as u32, id, 0);
+    let id = verts.len() as u32;
+    verts.push(p);
+    if !have {
+        cache[a] = [stamp, b as u32, id];
     } else {
-        cache.push((a as u32, b as u32, id));
+        extra.push([a as u32, b as u32, id]);
     }
     id
 }
@@ -448,11 +470,18 @@ pub struct CellFace {
 
 impl Cell {
     pub(crate) fn from_poly(index: usize, center: [f64; 3], radius: f64, p: &Poly) -> Cell {
-        let vertices: Vec<[f64; 3]> = p
-            .verts
-            .iter()
-            .map(|v| [v[0] + center[0], v[1] + center[1], v[2] + center[2]])
-            .collect();
+        // live vertices only (dead slots are not referenced by any face)
+        let mut map = vec![u32::MAX; p.verts.len()];
+        let mut vertices: Vec<[f64; 3]> = Vec::new();
+        for f in &p.faces {
+            for &k in p.face_loop(f) {
+                if map[k as usize] == u32::MAX {
+                    map[k as usize] = vertices.len() as u32;
+                    let v = p.verts[k as usize];
+                    vertices.push([v[0] + center[0], v[1] + center[1], v[2] + center[2]]);
+                }
+            }
+        }
         let faces = p
             .faces
             .iter()
@@ -465,9 +494,9 @@ impl Cell {
                 } else {
                     [0.0; 3]
                 };
-                let offset = dot(normal, vertices[lp[0] as usize]);
+                let offset = dot(normal, vertices[map[lp[0] as usize] as usize]);
                 CellFace {
-                    vertices: lp.to_vec(),
+                    vertices: lp.iter().map(|&k| map[k as usize]).collect(),
                     source: f.src,
                     area: area * 0.5,
                     normal,

@@ -22,6 +22,9 @@ use super::{FaceSource, TessInput};
 
 /// Chebyshev radius (in blocks) of the sorted, precomputed offset list.
 const K0: i32 = 2;
+/// Number of nearest candidate planes of phase 1a that are cut in sorted
+/// order (the rest follows unsorted).
+const SORTED: usize = 24;
 /// Target mean number of spheres per grid block.
 const PER_BLOCK: f64 = 2.0;
 /// Relative tolerance of the plane test. The signed value `s = n·v − rhs`
@@ -208,10 +211,20 @@ impl Grid {
         for attempt in 0..3 {
             let last = attempt == 2;
             match self.compute_once(i, poly, mul, last) {
-                Some(o) => return o,
+                Some(CellOutcome::Empty) => return CellOutcome::Empty,
+                Some(o) => {
+                    let Poly { dual, .. } = poly;
+                    let mut d = std::mem::take(dual);
+                    d.write_poly(poly);
+                    poly.dual = d;
+                    return o;
+                }
                 None => mul *= 100.0,
             }
         }
+        let mut d = std::mem::take(&mut poly.dual);
+        d.write_poly(poly);
+        poly.dual = d;
         CellOutcome::Degenerate
     }
 
@@ -247,9 +260,9 @@ impl Grid {
                 };
             }
         }
-        poly.reset_box(lo, hi, src);
+        poly.dual.reset_box(lo, hi, src);
         let mut st = SearchState {
-            rmax2: poly.max_r2(),
+            rmax2: poly.dual.rmax2,
             dc2: 0.0,
             degenerate: false,
         };
@@ -280,7 +293,14 @@ impl Grid {
             let h = if h >> 31 == 1 { !h } else { h | 0x8000_0000 };
             keys.push(((h as u64) << 32) | k as u64);
         }
-        keys.sort_unstable();
+        // only the nearest planes need to come in order (they build the
+        // cell); the rest is mostly rejected by the radius test anyway
+        if keys.len() > SORTED {
+            keys.select_nth_unstable(SORTED);
+            keys[..SORTED].sort_unstable();
+        } else {
+            keys.sort_unstable();
+        }
         for &key in &keys {
             let c = &cands[(key & 0xffff_ffff) as usize];
             match try_cut(
@@ -340,7 +360,7 @@ impl Grid {
         // blocks outside it have D >= phase1_reach.
         if st.dc2.sqrt() > self.phase1_reach {
             // phase 2: separable bounding-box criterion
-            let (vmin, vmax) = poly.aabb();
+            let (vmin, vmax) = poly.dual.aabb();
             let thr = 0.5 * (self.r2max - ri2) * (1.0 + 1e-12) + 1e-300;
             let mut gmin = [0.0; 3];
             let mut m = [0.0; 3];
@@ -562,10 +582,10 @@ fn try_cut(
         return BlockResult::Continue;
     }
     let tol = EPS_REL * tol_mul * (d2 * st.rmax2.max(d2)).sqrt();
-    match poly.clip(p, rhs, tol, FaceSource::Grain(j)) {
+    match poly.dual.clip(p, rhs, tol, FaceSource::Grain(j)) {
         Clip::Unchanged => {}
         Clip::Cut => {
-            st.rmax2 = poly.max_r2();
+            st.rmax2 = poly.dual.rmax2;
             st.update_dc(ri2, r2max);
         }
         Clip::Empty => return BlockResult::Empty,

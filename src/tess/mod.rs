@@ -14,6 +14,7 @@
 #![allow(clippy::needless_range_loop)]
 
 mod cell;
+mod dual;
 mod grid;
 #[cfg(test)]
 mod tests;
