@@ -1,6 +1,7 @@
 //! fivefold: plane shear of frictional spheres (DEM), radical tessellation and structure
 //! analysis, with a renderer and a live explorer.
 
+pub mod analysis;
 pub mod bench;
 pub mod cli;
 pub mod convergence;
