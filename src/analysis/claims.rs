@@ -57,7 +57,12 @@ impl Default for Thresholds {
 
 /// Claim 1: LFFS is strongly heterogeneous in space. `lffs`: grain values (bulk, steady);
 /// `prof_means`, `prof_sems`: the bulk bins of its z-profile.
-pub fn heterogeneity(lffs: &[f64], prof_means: &[f64], prof_sems: &[f64], th: &Thresholds) -> Claim {
+pub fn heterogeneity(
+    lffs: &[f64],
+    prof_means: &[f64],
+    prof_sems: &[f64],
+    th: &Thresholds,
+) -> Claim {
     let cv = sd(lffs) / mean(lffs);
     let ok: Vec<(f64, f64)> = prof_means
         .iter()
@@ -78,7 +83,10 @@ pub fn heterogeneity(lffs: &[f64], prof_means: &[f64], prof_sems: &[f64], th: &T
         th.profile_ratio
     );
     let (verdict, why) = if lffs.len() < 20 || !cv.is_finite() {
-        (Verdict::Inconclusive, "fewer than 20 grains with a cell".to_string())
+        (
+            Verdict::Inconclusive,
+            "fewer than 20 grains with a cell".to_string(),
+        )
     } else {
         let strong_grain = cv >= th.cv;
         let strong_prof = ok.len() >= 3 && ratio.is_finite() && ratio >= th.profile_ratio;
@@ -137,7 +145,10 @@ pub fn change_with_shear(
         2.0 * se
     );
     let (verdict, why) = if n_snapshots < 2 {
-        (Verdict::Inconclusive, "one snapshot only: no change can be measured".to_string())
+        (
+            Verdict::Inconclusive,
+            "one snapshot only: no change can be measured".to_string(),
+        )
     } else if !rel.is_finite() {
         (Verdict::Inconclusive, "mean LFFS undefined".to_string())
     } else if steady_strain.1 - first_strain <= 0.0 {
@@ -251,7 +262,8 @@ pub fn dynamics(corrs: &[FieldCorrelation]) -> Claim {
     let (verdict, why) = if all(Verdict::Holds) {
         (
             Verdict::Holds,
-            "every field is significantly anti-correlated with LFFS, grain by grain and along z".into(),
+            "every field is significantly anti-correlated with LFFS, grain by grain and along z"
+                .into(),
         )
     } else if corrs.iter().any(|c| c.verdict == Verdict::DoesNotHold) {
         let bad: Vec<&str> = corrs
@@ -346,7 +358,9 @@ pub fn wfn_dissipative(
         100.0 * weak_dissipation_share,
         total_dissipation
     );
-    let (verdict, why) = if !(total_dissipation > 0.0) || !weak_dissipation_share.is_finite() {
+    let (verdict, why) = if (total_dissipation.is_nan() || total_dissipation <= 0.0)
+        || !weak_dissipation_share.is_finite()
+    {
         (
             Verdict::Inconclusive,
             "no dissipation estimated (grains at rest?)".to_string(),

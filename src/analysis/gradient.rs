@@ -44,7 +44,7 @@ pub fn velocity_gradient(s: &Snapshot, i: usize, nb: &[u32]) -> Option<DMat3> {
     }
     let tr = (m.x_axis.x + m.y_axis.y + m.z_axis.z) / 3.0;
     let det = m.determinant();
-    if !(tr > 0.0) || det.abs() < 1e-6 * tr * tr * tr {
+    if (tr.is_nan() || tr <= 0.0) || det.abs() < 1e-6 * tr * tr * tr {
         return None;
     }
     Some(b * m.inverse())

@@ -61,7 +61,7 @@ impl Slab {
     /// Number of z bins of `width` mean diameters covering the slab.
     pub fn bins(&self, width: f64) -> usize {
         let w = width * self.d_mean;
-        if !(w > 0.0) || !(self.height() > 0.0) {
+        if w.is_nan() || w <= 0.0 || self.height().is_nan() || self.height() <= 0.0 {
             return 1;
         }
         ((self.height() / w).ceil() as usize).max(1)
@@ -71,7 +71,7 @@ impl Slab {
     pub fn bin(&self, z: f64, width: f64) -> usize {
         let nb = self.bins(width);
         let w = width * self.d_mean;
-        if !(w > 0.0) {
+        if w.is_nan() || w <= 0.0 {
             return 0;
         }
         (((z - self.z_lo) / w).floor().max(0.0) as usize).min(nb - 1)
@@ -281,9 +281,7 @@ pub fn grain_fields(s: &Snapshot, opts: &FieldOptions) -> anyhow::Result<GrainFi
             c
         }
     };
-    let shear_rate = (0..n)
-        .map(|i| local_shear_rate(s, i, &fit_nb[i]))
-        .collect();
+    let shear_rate = (0..n).map(|i| local_shear_rate(s, i, &fit_nb[i])).collect();
     let nan_if_empty = |c: &crate::tess::CellStats, v: f64| if c.empty { f64::NAN } else { v };
     let f = GrainFields {
         slab: Some(slab),
@@ -291,7 +289,10 @@ pub fn grain_fields(s: &Snapshot, opts: &FieldOptions) -> anyhow::Result<GrainFi
         vel: s.vel[..n].to_vec(),
         omega: s.omega[..n].to_vec(),
         spin: s.omega[..n].iter().map(|w| w.length()).collect(),
-        lffs: t.cells[..n].iter().map(|c| nan_if_empty(c, c.lffs)).collect(),
+        lffs: t.cells[..n]
+            .iter()
+            .map(|c| nan_if_empty(c, c.lffs))
+            .collect(),
         voronoi: t.cells[..n].iter().map(|c| c.index).collect(),
         phi: t.cells[..n]
             .iter()

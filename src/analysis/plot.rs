@@ -13,7 +13,9 @@ static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 
 fn ensure_font() -> anyhow::Result<()> {
     static OK: OnceLock<bool> = OnceLock::new();
-    let ok = *OK.get_or_init(|| plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok());
+    let ok = *OK.get_or_init(|| {
+        plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok()
+    });
     anyhow::ensure!(ok, "cannot register the embedded font");
     Ok(())
 }
@@ -106,7 +108,10 @@ fn tmp_png(path: &Path) -> std::path::PathBuf {
     path.with_file_name(format!("{stem}.tmp.png"))
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, p: &Panel) -> anyhow::Result<()>
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    p: &Panel,
+) -> anyhow::Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -115,7 +120,11 @@ where
         c.x.iter()
             .enumerate()
             .flat_map(move |(k, &x)| {
-                let d = if p.transposed { e.get(k).copied().unwrap_or(0.0) } else { 0.0 };
+                let d = if p.transposed {
+                    e.get(k).copied().unwrap_or(0.0)
+                } else {
+                    0.0
+                };
                 let d = if d.is_finite() { d } else { 0.0 };
                 [x - d, x + d]
             })
@@ -127,7 +136,11 @@ where
         c.y.iter()
             .enumerate()
             .flat_map(move |(k, &y)| {
-                let d = if p.transposed { 0.0 } else { e.get(k).copied().unwrap_or(0.0) };
+                let d = if p.transposed {
+                    0.0
+                } else {
+                    e.get(k).copied().unwrap_or(0.0)
+                };
                 let d = if d.is_finite() { d } else { 0.0 };
                 [y - d, y + d]
             })
@@ -147,22 +160,24 @@ where
         .y_desc(p.y_label.as_str())
         .label_style(("sans-serif", 13).into_font())
         .axis_desc_style(("sans-serif", 15).into_font())
-        .x_label_formatter(&|v| fmt_tick(*v))
-        .y_label_formatter(&|v| fmt_tick(*v))
+        .x_label_formatter(&|v| fmt_tick(*v, xr.1 - xr.0))
+        .y_label_formatter(&|v| fmt_tick(*v, yr.1 - yr.0))
         .draw()
         .map_err(pe)?;
     for (k, c) in p.curves.iter().enumerate() {
         let color = PALETTE[k % PALETTE.len()];
-        let pts: Vec<(f64, f64)> = c
-            .x
-            .iter()
-            .zip(&c.y)
-            .filter(|(x, y)| finite(**x, **y))
-            .map(|(x, y)| (*x, *y))
-            .collect();
+        let pts: Vec<(f64, f64)> =
+            c.x.iter()
+                .zip(&c.y)
+                .filter(|(x, y)| finite(**x, **y))
+                .map(|(x, y)| (*x, *y))
+                .collect();
         let series = if c.points {
             chart
-                .draw_series(pts.iter().map(|&(x, y)| Circle::new((x, y), 3, color.filled())))
+                .draw_series(
+                    pts.iter()
+                        .map(|&(x, y)| Circle::new((x, y), 3, color.filled())),
+                )
                 .map_err(pe)?
         } else {
             chart
@@ -175,31 +190,30 @@ where
             });
         }
         if let Some(err) = &c.err {
-            let bars: Vec<PathElement<(f64, f64)>> = c
-                .x
-                .iter()
-                .zip(&c.y)
-                .zip(err)
-                .filter(|((x, y), e)| finite(**x, **y) && e.is_finite())
-                .flat_map(|((&x, &y), &e)| {
-                    let style = color.stroke_width(1);
-                    if p.transposed {
-                        let cap = 0.008 * (yr.1 - yr.0);
-                        vec![
-                            PathElement::new(vec![(x - e, y), (x + e, y)], style),
-                            PathElement::new(vec![(x - e, y - cap), (x - e, y + cap)], style),
-                            PathElement::new(vec![(x + e, y - cap), (x + e, y + cap)], style),
-                        ]
-                    } else {
-                        let cap = 0.008 * (xr.1 - xr.0);
-                        vec![
-                            PathElement::new(vec![(x, y - e), (x, y + e)], style),
-                            PathElement::new(vec![(x - cap, y - e), (x + cap, y - e)], style),
-                            PathElement::new(vec![(x - cap, y + e), (x + cap, y + e)], style),
-                        ]
-                    }
-                })
-                .collect();
+            let bars: Vec<PathElement<(f64, f64)>> =
+                c.x.iter()
+                    .zip(&c.y)
+                    .zip(err)
+                    .filter(|((x, y), e)| finite(**x, **y) && e.is_finite())
+                    .flat_map(|((&x, &y), &e)| {
+                        let style = color.stroke_width(1);
+                        if p.transposed {
+                            let cap = 0.008 * (yr.1 - yr.0);
+                            vec![
+                                PathElement::new(vec![(x - e, y), (x + e, y)], style),
+                                PathElement::new(vec![(x - e, y - cap), (x - e, y + cap)], style),
+                                PathElement::new(vec![(x + e, y - cap), (x + e, y + cap)], style),
+                            ]
+                        } else {
+                            let cap = 0.008 * (xr.1 - xr.0);
+                            vec![
+                                PathElement::new(vec![(x, y - e), (x, y + e)], style),
+                                PathElement::new(vec![(x - cap, y - e), (x + cap, y - e)], style),
+                                PathElement::new(vec![(x - cap, y + e), (x + cap, y + e)], style),
+                            ]
+                        }
+                    })
+                    .collect();
             chart.draw_series(bars).map_err(pe)?;
         }
     }
@@ -216,19 +230,27 @@ where
     Ok(())
 }
 
-fn fmt_tick(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if !(1e-3..1e4).contains(&a) {
-        format!("{v:.2e}")
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 1.0 {
-        format!("{v:.2}")
-    } else {
-        format!("{v:.3}")
+/// Tick label with as many digits as the axis span needs.
+fn fmt_tick(v: f64, span: f64) -> String {
+    let a = v.abs().max(span.abs());
+    if v == 0.0 {
+        return "0".into();
     }
+    if !(1e-3..1e5).contains(&a) || (span > 0.0 && span < 1e-4 * v.abs()) {
+        // Scientific, with enough mantissa digits to tell neighbouring ticks apart.
+        let digits = if span > 0.0 && v != 0.0 {
+            ((v.abs() / span).log10().ceil() as i64 + 1).clamp(2, 8) as usize
+        } else {
+            2
+        };
+        return format!("{v:.digits$e}");
+    }
+    let decimals = if span > 0.0 {
+        (1 - span.log10().floor() as i64).clamp(0, 8) as usize
+    } else {
+        2
+    };
+    format!("{v:.decimals$}")
 }
 
 /// Grouped bar chart: one group per category, one bar per series within it; values in [0, 1]
@@ -279,16 +301,24 @@ pub fn bars(
             let color = PALETTE[si % PALETTE.len()];
             let w = 0.8 / m;
             chart
-                .draw_series(v.iter().enumerate().filter(|(_, y)| y.is_finite()).map(|(k, &y)| {
-                    let x0 = k as f64 + 0.1 + si as f64 * w;
-                    Rectangle::new([(x0, 0.0), (x0 + w * 0.95, y)], color.filled())
-                }))
+                .draw_series(
+                    v.iter()
+                        .enumerate()
+                        .filter(|(_, y)| y.is_finite())
+                        .map(|(k, &y)| {
+                            let x0 = k as f64 + 0.1 + si as f64 * w;
+                            Rectangle::new([(x0, 0.0), (x0 + w * 0.95, y)], color.filled())
+                        }),
+                )
                 .map_err(pe)?
                 .label(*name)
-                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled()));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], color.filled())
+                });
         }
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
             .label_font(("sans-serif", 14).into_font())
             .background_style(WHITE.mix(0.85))
             .border_style(BLACK)

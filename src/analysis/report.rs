@@ -86,12 +86,20 @@ fn mean_stats(v: &[&NetworkStats]) -> NetworkStats {
         count_share: avg(&|s| s.count_share),
         mean_force: avg(&|s| s.mean_force),
         force_share: avg(&|s| s.force_share),
-        stress: v.iter().map(|s| s.stress).fold(glam::DMat3::ZERO, |a, b| a + b) * (1.0 / n),
+        stress: v
+            .iter()
+            .map(|s| s.stress)
+            .fold(glam::DMat3::ZERO, |a, b| a + b)
+            * (1.0 / n),
         shear: avg(&|s| s.shear),
         shear_share: avg(&|s| s.shear_share),
         pressure: avg(&|s| s.pressure),
         pressure_share: avg(&|s| s.pressure_share),
-        fabric: v.iter().map(|s| s.fabric).fold(glam::DMat3::ZERO, |a, b| a + b) * (1.0 / n),
+        fabric: v
+            .iter()
+            .map(|s| s.fabric)
+            .fold(glam::DMat3::ZERO, |a, b| a + b)
+            * (1.0 / n),
         anisotropy: avg(&|s| s.anisotropy),
         dissipation: avg(&|s| s.dissipation),
         dissipation_share: avg(&|s| s.dissipation_share),
@@ -251,7 +259,11 @@ pub fn analyze(
                 .iter()
                 .zip(&field_pools)
                 .map(|(f, v)| {
-                    let x: Vec<f64> = idx.iter().map(|&i| v[i]).filter(|v| v.is_finite()).collect();
+                    let x: Vec<f64> = idx
+                        .iter()
+                        .map(|&i| v[i])
+                        .filter(|v| v.is_finite())
+                        .collect();
                     (*f, moments(&x))
                 })
                 .collect(),
@@ -269,7 +281,13 @@ pub fn analyze(
     for &k in &steady {
         let s = &snapshots[k];
         let Some(slab) = fields[k].slab else { continue };
-        let p = pair_distribution(&s.domain, &s.pos[..s.n_free], slab.d_mean, opts.gr_max, opts.gr_dr);
+        let p = pair_distribution(
+            &s.domain,
+            &s.pos[..s.n_free],
+            slab.d_mean,
+            opts.gr_max,
+            opts.gr_dr,
+        );
         if gr_n == 0 {
             gr = p;
             gr_n = 1;
@@ -287,7 +305,11 @@ pub fn analyze(
     }
     let z_pool: Vec<u32> = steady
         .iter()
-        .flat_map(|&k| bulks_ref[k].iter().map(move |&i| fields_ref[k].coordination[i]))
+        .flat_map(|&k| {
+            bulks_ref[k]
+                .iter()
+                .map(move |&i| fields_ref[k].coordination[i])
+        })
         .collect();
     let coordination = coordination_distribution(&z_pool);
 
@@ -298,8 +320,14 @@ pub fn analyze(
     let th = &opts.thresholds;
     let first_lffs: Vec<f64> = bulks[0].iter().map(|&i| fields[0].lffs[i]).collect();
     let steady_strain = (
-        steady.iter().map(|&k| strains[k]).fold(f64::INFINITY, f64::min),
-        steady.iter().map(|&k| strains[k]).fold(f64::NEG_INFINITY, f64::max),
+        steady
+            .iter()
+            .map(|&k| strains[k])
+            .fold(f64::INFINITY, f64::min),
+        steady
+            .iter()
+            .map(|&k| strains[k])
+            .fold(f64::NEG_INFINITY, f64::max),
     );
     let sn = &steady_networks;
     let claims = vec![
@@ -359,7 +387,7 @@ pub fn analyze(
     Ok(report)
 }
 
-#[allow(clippy::too_many_arguments)]
+#[allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 fn write_outputs(
     r: &mut Report,
     last: &Snapshot,
@@ -387,9 +415,31 @@ fn write_outputs(
     // Per grain, last snapshot.
     let d = g.slab.map_or(1.0, |s| s.d_mean);
     let mut csv = Csv::new(&[
-        "id", "x_m", "y_m", "z_over_d", "vx", "vy", "vz", "wx", "wy", "wz", "lffs", "n3", "n4",
-        "n5", "n6", "n7", "n8", "n9", "n10plus", "phi_local", "coordination", "dek_J",
-        "elastic_J", "shear_rate_per_s", "bulk",
+        "id",
+        "x_m",
+        "y_m",
+        "z_over_d",
+        "vx",
+        "vy",
+        "vz",
+        "wx",
+        "wy",
+        "wz",
+        "lffs",
+        "n3",
+        "n4",
+        "n5",
+        "n6",
+        "n7",
+        "n8",
+        "n9",
+        "n10plus",
+        "phi_local",
+        "coordination",
+        "dek_J",
+        "elastic_J",
+        "shear_rate_per_s",
+        "bulk",
     ]);
     let mut is_bulk = vec![false; g.len()];
     for &k in last_bulk {
@@ -529,12 +579,24 @@ fn write_outputs(
     let mut rows = Vec::new();
     for (n, row) in r.networks.iter().zip(&r.rows) {
         for (name, s) in [("all", &n.all), ("strong", &n.strong), ("weak", &n.weak)] {
-            rows.push(net_row(row.step.to_string(), row.strain, name, s, n.threshold));
+            rows.push(net_row(
+                row.step.to_string(),
+                row.strain,
+                name,
+                s,
+                n.threshold,
+            ));
         }
     }
     let sn = &r.steady_networks;
     for (name, s) in [("all", &sn.all), ("strong", &sn.strong), ("weak", &sn.weak)] {
-        rows.push(net_row("steady_mean".into(), f64::NAN, name, s, sn.threshold));
+        rows.push(net_row(
+            "steady_mean".into(),
+            f64::NAN,
+            name,
+            s,
+            sn.threshold,
+        ));
     }
     write_table(
         &put("force_networks.csv"),
@@ -586,9 +648,10 @@ fn write_outputs(
     if opts.figures {
         figures(r, series, &mut put)?;
     }
-    let md = markdown(r, opts);
-    atomic_write(&put("report.md"), md.as_bytes())?;
+    let md_path = put("report.md");
     r.files = files;
+    let md = markdown(r, opts);
+    atomic_write(&md_path, md.as_bytes())?;
     Ok(())
 }
 
@@ -616,7 +679,12 @@ fn figures(
             transposed: true,
         })
         .collect();
-    plot::panels(&put("profiles.png"), "Profiles across the gap (steady snapshots)", &panels, 4)?;
+    plot::panels(
+        &put("profiles.png"),
+        "Profiles across the gap (steady snapshots)",
+        &panels,
+        4,
+    )?;
 
     // LFFS bins.
     let x: Vec<f64> = r.lffs_bins.iter().map(|b| b.lffs.mean).collect();
@@ -637,7 +705,12 @@ fn figures(
             transposed: false,
         })
         .collect();
-    plot::panels(&put("lffs_bins.png"), "Dynamics conditioned on LFFS (bulk, steady)", &panels, 2)?;
+    plot::panels(
+        &put("lffs_bins.png"),
+        "Dynamics conditioned on LFFS (bulk, steady)",
+        &panels,
+        2,
+    )?;
 
     // Time series.
     let strain: Vec<f64> = r.rows.iter().map(|w| w.strain).collect();
@@ -782,7 +855,13 @@ fn figures(
         &put("force_networks.png"),
         "Strong (F_n > ⟨F_n⟩) and weak networks (steady mean)",
         "share of the total (1)",
-        &["contacts", "normal force", "shear stress", "pressure", "dissipation (est.)"],
+        &[
+            "contacts",
+            "normal force",
+            "shear stress",
+            "pressure",
+            "dissipation (est.)",
+        ],
         &[("strong", shares(&sn.strong)), ("weak", shares(&sn.weak))],
     )?;
     plot::bars(
@@ -825,7 +904,13 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
     );
     let _ = writeln!(m, "## Claims\n\n| # | claim | verdict |\n|---|---|---|");
     for c in &r.claims {
-        let _ = writeln!(m, "| {} | {} | **{}** |", c.id, c.statement, c.verdict);
+        let _ = writeln!(
+            m,
+            "| {} | {} | **{}** |",
+            c.id,
+            c.statement.replace('|', "\\|"),
+            c.verdict
+        );
     }
     for c in &r.claims {
         let _ = writeln!(
@@ -836,7 +921,7 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
     }
     let _ = writeln!(
         m,
-        "\n## LFFS ↔ dynamics (bulk grains of the steady snapshots)\n\n| LFFS bin mean | grains | γ̇_local (1/s) | |ω| (rad/s) | δE_k (J) | E_el (J) |\n|---|---|---|---|---|---|"
+        "\n## LFFS ↔ dynamics (bulk grains of the steady snapshots)\n\n| LFFS bin mean | grains | γ̇_local (1/s) | \\|ω\\| (rad/s) | δE_k (J) | E_el (J) |\n|---|---|---|---|---|---|"
     );
     for b in &r.lffs_bins {
         let cell = |k: usize| {
@@ -854,7 +939,10 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
             cell(3)
         );
     }
-    let _ = writeln!(m, "\nCorrelation of the bulk z-profiles with the LFFS profile (Pearson):\n");
+    let _ = writeln!(
+        m,
+        "\nCorrelation of the bulk z-profiles with the LFFS profile (Pearson):\n"
+    );
     for (f, p) in &r.profile_correlations {
         let _ = writeln!(m, "- {}: {:+.3}", f.label, p);
     }
@@ -882,13 +970,12 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
         "\nContact stress of all contacts: σ_yz (symmetrised) = {:.4e} Pa, pressure = {:.4e} Pa (compression positive; σ = (1/V) Σ f lᵀ with f the force on j from i, l the branch i→j, V the volume between the plates).",
         sn.all.shear, sn.all.pressure
     );
-    if let Some(peak) = r
-        .gr
-        .g
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map(|(k, g)| (r.gr.r[k], *g))
+    if let Some(peak) =
+        r.gr.g
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .map(|(k, g)| (r.gr.r[k], *g))
     {
         let _ = writeln!(
             m,
@@ -910,7 +997,6 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
             let _ = writeln!(m, "- {}", n.to_string_lossy());
         }
     }
-    let _ = writeln!(m, "- report.md");
     m
 }
 
@@ -918,7 +1004,12 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
 pub fn read_series(path: &Path) -> anyhow::Result<Vec<SeriesRow>> {
     let text = std::fs::read_to_string(path)?;
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap_or("").split(',').map(str::trim).collect();
+    let header: Vec<&str> = lines
+        .next()
+        .unwrap_or("")
+        .split(',')
+        .map(str::trim)
+        .collect();
     let col = |name: &str| header.iter().position(|h| *h == name);
     let idx: Vec<Option<usize>> = crate::run::SERIES_HEADER.iter().map(|h| col(h)).collect();
     let mut rows = Vec::new();
@@ -931,7 +1022,9 @@ pub fn read_series(path: &Path) -> anyhow::Result<Vec<SeriesRow>> {
             match idx[k] {
                 Some(c) => cells
                     .get(c)
-                    .ok_or_else(|| anyhow::anyhow!("{}:{}: too few columns", path.display(), ln + 2))?
+                    .ok_or_else(|| {
+                        anyhow::anyhow!("{}:{}: too few columns", path.display(), ln + 2)
+                    })?
                     .trim()
                     .parse::<f64>()
                     .map_err(|e| anyhow::anyhow!("{}:{}: {e}", path.display(), ln + 2)),
@@ -960,7 +1053,10 @@ pub fn read_series(path: &Path) -> anyhow::Result<Vec<SeriesRow>> {
 /// run folders holding `snap.*.bin` snapshots and `timeseries.csv`. Snapshots are analysed in
 /// step order; the report goes to `out`.
 pub fn cmd_analyze(inputs: &[PathBuf], out: &Path) -> anyhow::Result<()> {
-    anyhow::ensure!(!inputs.is_empty(), "no inputs: give dump files or run folders");
+    anyhow::ensure!(
+        !inputs.is_empty(),
+        "no inputs: give dump files or run folders"
+    );
     let mut snaps: Vec<Snapshot> = Vec::new();
     let mut series: Vec<SeriesRow> = Vec::new();
     for input in inputs {

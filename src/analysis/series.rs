@@ -84,8 +84,16 @@ pub fn row_of(
     nets: &Networks,
     strain: f64,
 ) -> SnapshotRow {
-    let lffs: Vec<f64> = bulk.iter().map(|&k| g.lffs[k]).filter(|v| v.is_finite()).collect();
-    let phi: Vec<f64> = bulk.iter().map(|&k| g.phi[k]).filter(|v| v.is_finite()).collect();
+    let lffs: Vec<f64> = bulk
+        .iter()
+        .map(|&k| g.lffs[k])
+        .filter(|v| v.is_finite())
+        .collect();
+    let phi: Vec<f64> = bulk
+        .iter()
+        .map(|&k| g.phi[k])
+        .filter(|v| v.is_finite())
+        .collect();
     let z: Vec<f64> = bulk.iter().map(|&k| g.coordination[k] as f64).collect();
     let (mut n5, mut faces) = (0u64, 0u64);
     for &k in bulk {
@@ -204,7 +212,10 @@ fn displacement_increment(a: &Snapshot, b: &Snapshot) -> Option<f64> {
 }
 
 /// Shear strain of each snapshot and where it came from.
-pub fn snapshot_strains(snaps: &[Snapshot], series: Option<&[SeriesRow]>) -> (Vec<f64>, StrainSource) {
+pub fn snapshot_strains(
+    snaps: &[Snapshot],
+    series: Option<&[SeriesRow]>,
+) -> (Vec<f64>, StrainSource) {
     if let Some(rows) = series.filter(|r| !r.is_empty()) {
         let mut rows: Vec<&SeriesRow> = rows.iter().collect();
         rows.sort_by_key(|r| r.step);

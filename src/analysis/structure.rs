@@ -161,7 +161,7 @@ pub fn pair_distribution(
     dr: f64,
 ) -> PairDistribution {
     let n = pos.len();
-    if n < 2 || !(unit > 0.0) || !(dr > 0.0) {
+    if n < 2 || unit.is_nan() || unit <= 0.0 || dr.is_nan() || dr <= 0.0 {
         return PairDistribution::default();
     }
     let mut rmax = r_max * unit;

@@ -2,8 +2,8 @@
 
 use super::claims::{self, Thresholds, Verdict};
 use super::dump::{hertz_contacts, snapshot_from_dump};
-use super::grain::{FieldOptions, grain_fields};
 use super::gradient::NeighbourKind;
+use super::grain::{FieldOptions, grain_fields};
 use super::network::networks;
 use super::profile;
 use super::structure::{coordination_distribution, pair_distribution};
@@ -148,10 +148,18 @@ fn rigid_translation_has_no_fluctuation_and_no_gradient() {
             // Contact neighbours of a jittered lattice may be too few or coplanar: NaN.
             if g.shear_rate[k].is_finite() {
                 fitted += 1;
-                assert!(g.shear_rate[k].abs() < 1e-9, "{kind:?} rate {}", g.shear_rate[k]);
+                assert!(
+                    g.shear_rate[k].abs() < 1e-9,
+                    "{kind:?} rate {}",
+                    g.shear_rate[k]
+                );
             }
         }
-        let need = if kind == NeighbourKind::Voronoi { 80 } else { 20 };
+        let need = if kind == NeighbourKind::Voronoi {
+            80
+        } else {
+            20
+        };
         assert!(fitted >= need, "{kind:?}: {fitted}");
     }
 }
@@ -171,7 +179,11 @@ fn rigid_rotation_has_no_velocity_gradient() {
     for k in 0..g.len() {
         if g.shear_rate[k].is_finite() {
             fitted += 1;
-            assert!(g.shear_rate[k] < 1e-9 * omega.length(), "{}", g.shear_rate[k]);
+            assert!(
+                g.shear_rate[k] < 1e-9 * omega.length(),
+                "{}",
+                g.shear_rate[k]
+            );
         }
     }
     assert!(fitted > 70, "{fitted}");
@@ -181,16 +193,26 @@ fn rigid_rotation_has_no_velocity_gradient() {
 fn linear_shear_gives_the_imposed_rate_and_uniform_layers_no_fluctuation() {
     let rate = 12.5;
     // Unjittered layers: each z bin holds one layer of equal v_y.
-    let s = packing([4, 4, 6], 0.0, true, 3, |p| DVec3::new(0.0, rate * p.z, 0.0));
+    let s = packing([4, 4, 6], 0.0, true, 3, |p| {
+        DVec3::new(0.0, rate * p.z, 0.0)
+    });
     let g = grain_fields(&s, &opts_contacts()).unwrap();
     for k in 0..g.len() {
-        assert!((g.shear_rate[k] - rate).abs() < 1e-9 * rate, "{}", g.shear_rate[k]);
+        assert!(
+            (g.shear_rate[k] - rate).abs() < 1e-9 * rate,
+            "{}",
+            g.shear_rate[k]
+        );
         assert!(g.dek[k].abs() < 1e-20, "{}", g.dek[k]);
     }
     // Jittered: the least-squares fit of an exactly linear field is exact with any neighbours.
-    let s = packing([5, 5, 6], 0.12, true, 4, |p| DVec3::new(0.0, rate * p.z, 0.0));
+    let s = packing([5, 5, 6], 0.12, true, 4, |p| {
+        DVec3::new(0.0, rate * p.z, 0.0)
+    });
     let g = grain_fields(&s, &FieldOptions::default()).unwrap();
-    let ok = (0..g.len()).filter(|&k| (g.shear_rate[k] - rate).abs() < 1e-8 * rate).count();
+    let ok = (0..g.len())
+        .filter(|&k| (g.shear_rate[k] - rate).abs() < 1e-8 * rate)
+        .count();
     assert_eq!(ok, g.len());
     // Profile of v_y is linear in z.
     let p = profile::profiles(&[&g], 1.0, &[profile::VY]);
@@ -278,14 +300,27 @@ fn lattice_has_its_gr_peaks_and_coordination() {
     let gr = pair_distribution(&s.domain, &s.pos[..s.n_free], d, 2.9, 0.02);
     let at = |r_over_a: f64| {
         let x = r_over_a * A / d;
-        let k = gr.r.iter().position(|r| (r - x).abs() <= 0.01 + 1e-12).unwrap();
-        gr.g[k - 1].max(gr.g[k]).max(gr.g.get(k + 1).copied().unwrap_or(0.0))
+        let k =
+            gr.r.iter()
+                .position(|r| (r - x).abs() <= 0.01 + 1e-12)
+                .unwrap();
+        gr.g[k - 1]
+            .max(gr.g[k])
+            .max(gr.g.get(k + 1).copied().unwrap_or(0.0))
     };
     for (k, (r, v)) in gr.r.iter().zip(&gr.g).enumerate() {
         let ra = r * d / A;
-        let near = [1.0, 2f64.sqrt(), 3f64.sqrt(), 2.0, 5f64.sqrt(), 6f64.sqrt(), 8f64.sqrt()]
-            .iter()
-            .any(|p| (ra - p).abs() < 0.03);
+        let near = [
+            1.0,
+            2f64.sqrt(),
+            3f64.sqrt(),
+            2.0,
+            5f64.sqrt(),
+            6f64.sqrt(),
+            8f64.sqrt(),
+        ]
+        .iter()
+        .any(|p| (ra - p).abs() < 0.03);
         if !near {
             assert_eq!(*v, 0.0, "bin {k} r/a {ra}");
         }
@@ -341,7 +376,8 @@ fn strong_network_carrying_all_shear_has_share_one() {
         contact(1, 10, z, A, DVec3::new(0.0, 3.0, -10.0)),
     ];
     for k in 2..8u32 {
-        s.contacts.push(contact(k, k + 9, z, A, DVec3::new(0.0, 0.0, -1.0)));
+        s.contacts
+            .push(contact(k, k + 9, z, A, DVec3::new(0.0, 0.0, -1.0)));
     }
     let v = 1e-6;
     let n = networks(&s, v);
@@ -466,7 +502,11 @@ fn analyze_writes_tables_figures_and_flips_the_spin_verdict() {
         ..AnalysisOptions::default()
     };
     let dir = tempfile::tempdir().unwrap();
-    let good = analyze(&spun_run(true), None, dir.path(), &opts).unwrap();
+    // FIVEFOLD_ANALYSIS_OUT=<folder> keeps this run's outputs for inspection.
+    let kept = std::env::var_os("FIVEFOLD_ANALYSIS_OUT").map(std::path::PathBuf::from);
+    let dir_path = kept.clone().unwrap_or_else(|| dir.path().to_path_buf());
+    let good = analyze(&spun_run(true), None, &dir_path, &opts).unwrap();
+    let dir = dir_path;
     for name in [
         "profiles.png",
         "lffs_bins.png",
@@ -476,7 +516,7 @@ fn analyze_writes_tables_figures_and_flips_the_spin_verdict() {
         "force_networks.png",
         "fabric.png",
     ] {
-        assert!(is_png(&dir.path().join(name)), "{name}");
+        assert!(is_png(&dir.join(name)), "{name}");
     }
     for name in [
         "report.md",
@@ -490,13 +530,20 @@ fn analyze_writes_tables_figures_and_flips_the_spin_verdict() {
         "grains_last.csv",
         "claims.csv",
     ] {
-        let p = dir.path().join(name);
-        assert!(std::fs::metadata(&p).map(|m| m.len() > 20).unwrap_or(false), "{name}");
+        let p = dir.join(name);
+        assert!(
+            std::fs::metadata(&p).map(|m| m.len() > 20).unwrap_or(false),
+            "{name}"
+        );
     }
-    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("Claim 3") && md.contains("Verdict"));
     // Strain from the plate velocities: 10 /s × 0.01 s per snapshot.
-    assert!((good.rows[2].strain - 0.2).abs() < 1e-9, "{}", good.rows[2].strain);
+    assert!(
+        (good.rows[2].strain - 0.2).abs() < 1e-9,
+        "{}",
+        good.rows[2].strain
+    );
     let spin = |r: &super::Report| {
         r.correlations
             .iter()
