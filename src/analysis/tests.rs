@@ -587,3 +587,33 @@ fn run_folder_round_trip_through_cmd_analyze() {
     super::cmd_analyze(&[dump], &out2).unwrap();
     assert!(is_png(&out2.join("profiles.png")));
 }
+
+#[test]
+fn analyses_snapshots_of_the_engine() {
+    use crate::scene::{DEFAULT_SCENE, Scene};
+    let scene = Scene::parse(DEFAULT_SCENE, "default.toml").unwrap();
+    let mut st = crate::run::RunState::new(scene.build("default.toml").unwrap(), "d", "");
+    let mut snaps = Vec::new();
+    for _ in 0..2 {
+        for _ in 0..300 {
+            st.advance().unwrap();
+        }
+        snaps.push(st.snapshot());
+    }
+    let s = &snaps[1];
+    assert!(s.n_free > 2000 && s.plates.len() == 2 && s.len() > s.n_free);
+    let dir = tempfile::tempdir().unwrap();
+    let r = analyze(
+        &snaps,
+        Some(&st.series),
+        dir.path(),
+        &AnalysisOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(r.rows.len(), 2);
+    let row = &r.rows[1];
+    assert!(row.lffs_mean > 0.0 && row.lffs_mean < 1.0, "{row:?}");
+    assert!(row.phi_global > 0.0 && row.phi_global < 0.75, "{row:?}");
+    assert_eq!(r.claims.len(), 5);
+    assert!(is_png(&dir.path().join("profiles.png")));
+}
