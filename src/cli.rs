@@ -70,7 +70,9 @@ pub fn main_with(cli: Cli) -> Result<()> {
         None => cmd_run(RunArgs::default()),
         Some(Command::Run(a)) => cmd_run(a),
         Some(Command::Convergence { out }) => crate::convergence::cmd_convergence(&out),
-        Some(Command::Bench(a)) => crate::bench::cmd_bench(&a.which, a.steps, a.grains, a.checkpoint.as_deref()),
+        Some(Command::Bench(a)) => {
+            crate::bench::cmd_bench(&a.which, a.steps, a.grains, a.checkpoint.as_deref())
+        }
     }
 }
 
@@ -124,13 +126,7 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
         rayon::current_num_threads(),
         dir.display()
     );
-    let plan = OutputPlan {
-        dir: dir.clone(),
-        series_every: scene.output.timeseries_every,
-        dump_every: scene.output.dump_every,
-        checkpoint_every: scene.output.checkpoint_every,
-        progress: !a.quiet,
-    };
+    let plan = OutputPlan::from_scene(&scene, dir.clone(), !a.quiet);
     let t0 = std::time::Instant::now();
     let result = run::drive(&mut state, &plan, a.steps);
     let wall = t0.elapsed().as_secs_f64();

@@ -94,7 +94,24 @@ pub struct OutputPlan {
     pub series_every: u64,
     pub dump_every: u64,
     pub checkpoint_every: u64,
+    pub snapshot_every: u64,
+    pub snapshot_shear_only: bool,
     pub progress: bool,
+}
+
+impl OutputPlan {
+    /// The plan a scene asks for, into `dir`.
+    pub fn from_scene(scene: &Scene, dir: PathBuf, progress: bool) -> OutputPlan {
+        OutputPlan {
+            dir,
+            series_every: scene.output.timeseries_every,
+            dump_every: scene.output.dump_every,
+            checkpoint_every: scene.output.checkpoint_every,
+            snapshot_every: scene.output.snapshot_every,
+            snapshot_shear_only: scene.output.snapshot_shear_only,
+            progress,
+        }
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -200,7 +217,7 @@ impl RunState {
         s
     }
 
-    fn current_stage_code(&self) -> u8 {
+    pub fn current_stage_code(&self) -> u8 {
         match self.stages.get(self.stage) {
             Some(Stage::Compaction { .. }) => 0,
             Some(Stage::Shear { .. }) => 1,
@@ -247,6 +264,9 @@ impl RunState {
                     plate.velocity.y = velocity;
                     if let Some(s) = plate.servo.as_mut() {
                         s.max_speed = max_speed;
+                        // Shear runs under the plain servo law.
+                        s.approach = false;
+                        s.floor_speed = 0.0;
                     }
                 }
             }
@@ -415,6 +435,13 @@ pub fn drive(
             atomic_write(&path, crate::io::dump_text(&state.snapshot()).as_bytes())
                 .map_err(io_err(&path))?;
         }
+        if plan.snapshot_every > 0
+            && step.is_multiple_of(plan.snapshot_every)
+            && (!plan.snapshot_shear_only || state.current_stage_code() == 1)
+        {
+            let path = plan.dir.join(format!("snap.{step:010}.bin"));
+            checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
+        }
         if plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every) {
             write_checkpoint(state, plan)?;
         }
@@ -474,42 +501,65 @@ pub struct SteadyState {
     pub samples: usize,
 }
 
-/// Detects the steady state: shear rows are cut into blocks of `block` strain; the steady part
-/// starts at the first block from which every later block mean of μ_eff lies within 2 standard
-/// errors (plus 5 % of the mean) of the mean of the final half, and of P_w within 5 %.
+/// Detects the steady state: shear rows are cut into blocks of `block` strain; the reference is
+/// the final half of the blocks, whose block-to-block scatter (from successive differences)
+/// measures the steady fluctuation. The steady part starts at the first block from which every later block
+/// mean of μ_eff and of P_w lies within 3 such deviations (at least 1 %) of the reference mean,
+/// and the two halves of that part agree to within a third of it (no trend).
 pub fn steady_state(rows: &[SeriesRow], block: f64) -> Option<SteadyState> {
     let shear: Vec<&SeriesRow> = rows.iter().filter(|r| r.stage == 1).collect();
     if shear.len() < 8 {
         return None;
     }
     let gmax = shear.last()?.strain;
-    let nblocks = ((gmax / block).floor() as usize).max(1);
+    let nblocks = (gmax / block).floor() as usize;
     if nblocks < 4 {
         return None;
     }
-    let mut blocks: Vec<(f64, f64, f64, usize)> = vec![(0.0, 0.0, 0.0, 0); nblocks];
+    let mut acc = vec![(0.0, 0.0, 0usize); nblocks];
     for r in &shear {
         let b = ((r.strain / block) as usize).min(nblocks - 1);
-        blocks[b].0 += r.mu_eff;
-        blocks[b].1 += r.p_wall;
-        blocks[b].3 += 1;
-        blocks[b].2 = b as f64 * block;
+        acc[b].0 += r.mu_eff;
+        acc[b].1 += r.p_wall;
+        acc[b].2 += 1;
     }
-    let means: Vec<(f64, f64, f64)> = blocks
+    let means: Vec<(f64, f64, f64)> = acc
         .iter()
-        .filter(|b| b.3 > 0)
-        .map(|b| (b.0 / b.3 as f64, b.1 / b.3 as f64, b.2))
+        .enumerate()
+        .filter(|(_, b)| b.2 > 0)
+        .map(|(k, b)| (b.0 / b.2 as f64, b.1 / b.2 as f64, k as f64 * block))
         .collect();
     let half = &means[means.len() / 2..];
-    let mu_ref = half.iter().map(|m| m.0).sum::<f64>() / half.len() as f64;
-    let p_ref = half.iter().map(|m| m.1).sum::<f64>() / half.len() as f64;
-    let mu_sd =
-        (half.iter().map(|m| (m.0 - mu_ref).powi(2)).sum::<f64>() / half.len() as f64).sqrt();
-    let start = (0..means.len()).find(|&s| {
-        means[s..].iter().all(|m| {
-            (m.0 - mu_ref).abs() <= 2.0 * mu_sd + 0.05 * mu_ref.abs()
-                && (m.1 - p_ref).abs() <= 0.05 * p_ref.abs()
-        })
+    let mean =
+        |f: &dyn Fn(&(f64, f64, f64)) -> f64| half.iter().map(f).sum::<f64>() / half.len() as f64;
+    let mu_ref = mean(&|m| m.0);
+    let p_ref = mean(&|m| m.1);
+    // Scatter from successive differences (σ² = ⟨Δ²⟩/2): blind to a slow trend, which would
+    // otherwise widen its own tolerance.
+    let sd = |f: &dyn Fn(&(f64, f64, f64)) -> f64| {
+        (half
+            .windows(2)
+            .map(|w| (f(&w[1]) - f(&w[0])).powi(2))
+            .sum::<f64>()
+            / (2.0 * (half.len() - 1) as f64))
+            .sqrt()
+    };
+    let mu_tol = (3.0 * sd(&|m| m.0)).max(0.01 * mu_ref.abs());
+    let p_tol = (3.0 * sd(&|m| m.1)).max(0.01 * p_ref.abs());
+    // No trend either: the two halves of the steady part agree within the tolerance's third.
+    let no_trend = |b: &[(f64, f64, f64)]| {
+        let h = b.len() / 2;
+        let avg = |x: &[(f64, f64, f64)], f: fn(&(f64, f64, f64)) -> f64| {
+            x.iter().map(f).sum::<f64>() / x.len() as f64
+        };
+        (avg(&b[..h], |m| m.0) - avg(&b[h..], |m| m.0)).abs() <= mu_tol / 1.5
+            && (avg(&b[..h], |m| m.1) - avg(&b[h..], |m| m.1)).abs() <= p_tol / 1.5
+    };
+    let start = (0..means.len().saturating_sub(3)).find(|&s| {
+        means[s..]
+            .iter()
+            .all(|m| (m.0 - mu_ref).abs() <= mu_tol && (m.1 - p_ref).abs() <= p_tol)
+            && no_trend(&means[s..])
     })?;
     let g0 = means[start].2;
     let steady: Vec<&&SeriesRow> = shear.iter().filter(|r| r.strain >= g0).collect();
@@ -534,4 +584,39 @@ pub fn steady_state(rows: &[SeriesRow], block: f64) -> Option<SteadyState> {
             .sqrt(),
         samples: steady.len(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steady_state_starts_after_the_transient() {
+        // μ relaxes from 0.6 to 0.35 by strain 1, then fluctuates; P steady.
+        let rows: Vec<SeriesRow> = (0..400)
+            .map(|k| {
+                let g = k as f64 * 0.01;
+                let wiggle = 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5);
+                SeriesRow {
+                    stage: 1,
+                    strain: g,
+                    mu_eff: 0.35 + 0.25 * (-(g / 0.25)).exp() + wiggle,
+                    p_wall: 1e4 * (1.0 + wiggle),
+                    ..Default::default()
+                }
+            })
+            .collect();
+        let ss = steady_state(&rows, 0.1).unwrap();
+        assert!(ss.strain >= 0.7 && ss.strain <= 1.6, "{ss:?}");
+        assert!((ss.mu_mean - 0.35).abs() < 0.01);
+        // Still drifting at the end: no steady state.
+        let drifting: Vec<SeriesRow> = rows
+            .iter()
+            .map(|r| SeriesRow {
+                mu_eff: r.strain,
+                ..*r
+            })
+            .collect();
+        assert!(steady_state(&drifting, 0.1).is_none_or(|s| s.strain > 3.0));
+    }
 }

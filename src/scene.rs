@@ -223,9 +223,16 @@ pub struct OutputSpec {
     /// Steps between checkpoints (0: only at the end).
     #[serde(default)]
     pub checkpoint_every: u64,
-    /// Steps between tessellations for the structure time series (0: none).
+    /// Steps between full snapshots (`snap.<step>.bin`, read by `fivefold analyze`); 0: none.
     #[serde(default)]
-    pub tessellate_every: u64,
+    pub snapshot_every: u64,
+    /// Snapshots only during shear (after compaction).
+    #[serde(default = "yes")]
+    pub snapshot_shear_only: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 fn default_series() -> u64 {
@@ -239,7 +246,8 @@ impl Default for OutputSpec {
             timeseries_every: default_series(),
             dump_every: 0,
             checkpoint_every: 0,
-            tessellate_every: 0,
+            snapshot_every: 0,
+            snapshot_shear_only: true,
         }
     }
 }
@@ -278,11 +286,8 @@ impl Default for ChecksSpec {
 /// A scene problem, naming the file, the key and the reason.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {err}")]
+    Io { file: String, err: std::io::Error },
     #[error("{file}: {message}")]
     Parse { file: String, message: String },
     #[error("{file}: `{key}`: {reason}")]
@@ -291,12 +296,12 @@ pub enum SceneError {
         key: String,
         reason: String,
     },
-    #[error("{file}: grains: {source}")]
-    Packing { file: String, source: PackingError },
-    #[error("{file}: `time.dt`: {source}")]
+    #[error("{file}: grains: {err}")]
+    Packing { file: String, err: PackingError },
+    #[error("{file}: `time.dt`: {err}")]
     TimeStep {
         file: String,
-        source: crate::dem::stability::TimeStepError,
+        err: crate::dem::stability::TimeStepError,
     },
 }
 
@@ -335,9 +340,9 @@ impl Scene {
     /// Reads and validates a scene file.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
         let file = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        let text = std::fs::read_to_string(path).map_err(|err| SceneError::Io {
             file: file.clone(),
-            source,
+            err,
         })?;
         Scene::parse(&text, &file)
     }
@@ -696,9 +701,9 @@ impl Scene {
                 ));
             }
             let positions = random_sequential(&domain, lo, hi, &gen_radii, g.seed, g.attempts)
-                .map_err(|source| SceneError::Packing {
+                .map_err(|err| SceneError::Packing {
                     file: file.to_string(),
-                    source,
+                    err,
                 })?;
             use rand::SeedableRng;
             use rand_distr_normal::sample_normal;
@@ -772,6 +777,7 @@ impl Scene {
                             form: s.servo_form,
                             area,
                             approach: true,
+                            floor_speed: 0.2 * s.compaction_max_speed,
                         });
                         servo_plate = Some(1);
                     }
@@ -833,9 +839,9 @@ impl Scene {
             .rayleigh_fraction
             .unwrap_or(crate::dem::stability::DEFAULT_RAYLEIGH_FRACTION);
         let time_step = choose_time_step(self.time.dt, fraction, r_min, r_max, &material, expected)
-            .map_err(|source| SceneError::TimeStep {
+            .map_err(|err| SceneError::TimeStep {
                 file: file.to_string(),
-                source,
+                err,
             })?;
         world.dt = time_step.dt;
         world.rayleigh_time = time_step.rayleigh_time;

@@ -66,13 +66,19 @@ pub fn rotate_spring(spring: DVec3, n: DVec3) -> DVec3 {
     if len2 == 0.0 {
         return spring;
     }
-    let projected = spring - spring.dot(n) * n;
-    let plen2 = projected.length_squared();
-    if plen2 <= 1e-30 * len2 {
+    let sn = spring.dot(n);
+    let projected = spring - sn * n;
+    // Rescale by √(len²/plen²) = (1 − e)^{-1/2}, e = (ξ·n)²/|ξ|². The contact turns by a tiny
+    // angle per step (e ~ 1e-8), where the series to e² is exact to f64 and avoids a sqrt.
+    let e = sn * sn / len2;
+    if e < 1e-4 {
+        projected * (1.0 + e * (0.5 + 0.375 * e))
+    } else if e < 1.0 - 1e-12 {
+        projected * (1.0 / (1.0 - e)).sqrt()
+    } else {
         // Spring along the normal (contact turned by 90° in one step): no tangential memory left.
-        return DVec3::ZERO;
+        DVec3::ZERO
     }
-    projected * (len2 / plen2).sqrt()
 }
 
 /// Eq. 2 with the Coulomb cap: trial force −k_t δ^{1/2} ξ − η_t δ^{1/4} v_t; when it exceeds μ F_n
@@ -95,7 +101,7 @@ pub fn tangential_force(
             return (DVec3::ZERO, true);
         }
         let f = trial * (cap / t2.sqrt());
-        *spring = -f / ks;
+        *spring = f * (-1.0 / ks);
         (f, true)
     } else {
         (trial, false)

@@ -35,15 +35,21 @@ pub struct NeighborList {
     pub builds: u64,
     /// The 27 image shifts (box lengths times {−1, 0, 1} per periodic axis).
     pub shifts: Vec<DVec3>,
+    /// The cell grid of the last build, reused while its shape fits (the stencil is costly).
+    #[serde(skip)]
+    grid: Option<Grid>,
 }
 
 /// Uniform grid over the domain with cells at least `cell_min` wide.
+#[derive(Clone, Debug, Default)]
 struct Grid {
     dims: [usize; 3],
     lo: DVec3,
     inv: DVec3,
     /// Unique neighbour cells of each cell (deduplicated when a periodic axis has < 3 cells).
     stencil: Vec<Vec<u32>>,
+    periodic: [bool; 3],
+    cell_min: f64,
 }
 
 impl Grid {
@@ -102,7 +108,26 @@ impl Grid {
             lo,
             inv,
             stencil,
+            periodic: domain.periodic,
+            cell_min,
         }
+    }
+
+    /// Whether the same cell counts still give cells of at least `cell_min` over [lo, hi].
+    fn fits(&self, domain: &Domain, lo: DVec3, hi: DVec3, cell_min: f64) -> bool {
+        (0..3).all(|k| {
+            let len = (hi[k] - lo[k]).max(cell_min);
+            let n = ((len / cell_min).floor() as usize).clamp(1, 512);
+            n == self.dims[k]
+        }) && domain.periodic == self.periodic
+    }
+
+    fn moved_to(mut self, lo: DVec3, hi: DVec3) -> Grid {
+        self.lo = lo;
+        for k in 0..3 {
+            self.inv[k] = self.dims[k] as f64 / (hi[k] - lo[k]).max(self.cell_min);
+        }
+        self
     }
 
     #[inline]
@@ -156,7 +181,10 @@ impl NeighborList {
                 hi[k] = pos.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max) + 1e-12;
             }
         }
-        let grid = Grid::new(domain, lo, hi, cutoff);
+        let grid = match self.grid.take() {
+            Some(g) if g.fits(domain, lo, hi, cutoff) => g.moved_to(lo, hi),
+            _ => Grid::new(domain, lo, hi, cutoff),
+        };
         let ncell = grid.stencil.len();
         // Counting sort of sphere indices by cell (stable: ascending index inside a cell).
         let cell_of: Vec<u32> = pos.iter().map(|p| grid.cell_of(*p) as u32).collect();
@@ -177,7 +205,13 @@ impl NeighborList {
         let len = domain.length();
         assert!(n < (1 << 27), "more than 2^27 spheres");
         self.shifts = (0..27)
-            .map(|c: i32| DVec3::new(((c % 3) - 1) as f64 * len.x, ((c / 3 % 3) - 1) as f64 * len.y, ((c / 9) - 1) as f64 * len.z))
+            .map(|c: i32| {
+                DVec3::new(
+                    ((c % 3) - 1) as f64 * len.x,
+                    ((c / 3 % 3) - 1) as f64 * len.y,
+                    ((c / 9) - 1) as f64 * len.z,
+                )
+            })
             .collect();
         // Chunks of grains, each a flat list of partners plus row lengths: no allocation per grain.
         const ROWS: usize = 512;
@@ -236,11 +270,12 @@ impl NeighborList {
         for (flat, lens) in &chunks {
             let mut at = 0usize;
             for &len in lens {
-                self.pairs.extend(flat[at..at + len as usize].iter().map(|&j| Pair {
-                    i,
-                    j: j & ((1 << 27) - 1),
-                    image: (j >> 27) as u8,
-                }));
+                self.pairs
+                    .extend(flat[at..at + len as usize].iter().map(|&j| Pair {
+                        i,
+                        j: j & ((1 << 27) - 1),
+                        image: (j >> 27) as u8,
+                    }));
                 at += len as usize;
                 self.row_start.push(self.pairs.len() as u32);
                 i += 1;
@@ -266,6 +301,7 @@ impl NeighborList {
         self.reference.clear();
         self.reference.extend_from_slice(pos);
         self.builds += 1;
+        self.grid = Some(grid);
     }
 
     /// Index of pair (i, j), i < j, by binary search in row i.

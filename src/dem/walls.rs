@@ -30,6 +30,10 @@ pub struct Servo {
     /// Approach phase: close at `max_speed` until the grains push back with half of P, then
     /// servo. Saves crawling through a loose packing at the small speed η·P.
     pub approach: bool,
+    /// While compacting: if the grains lose touch with the plate (P_w < 5 % of P, e.g. after a
+    /// rebound), close at least this fast instead of the slow η·P (m/s; 0 = off).
+    #[serde(default)]
+    pub floor_speed: f64,
 }
 
 impl Servo {
@@ -39,7 +43,10 @@ impl Servo {
         if self.approach && p_wall < 0.5 * self.pressure {
             return self.max_speed;
         }
-        let v = (self.pressure - p_wall) * self.gain;
+        let mut v = (self.pressure - p_wall) * self.gain;
+        if p_wall < 0.05 * self.pressure {
+            v = v.max(self.floor_speed);
+        }
         match self.form {
             ServoForm::Clamped => v.clamp(-self.max_speed, self.max_speed),
             ServoForm::Seed => v.min(self.max_speed),
@@ -120,6 +127,7 @@ mod tests {
             form,
             area: 0.04,
             approach: false,
+            floor_speed: 0.0,
         }
     }
 

@@ -671,11 +671,12 @@ impl PairContext<'_> {
             return PairOut::default();
         }
         let dist = dist2.sqrt();
-        let n = d / dist;
+        let n = d * (1.0 / dist);
         let overlap = rsum - dist;
-        let ratio = overlap / ri.min(rj);
-        if ratio > st.max_ratio {
-            st.max_ratio = ratio;
+        // Track the deepest overlap relative to the smaller radius without a division per pair.
+        let r_min = ri.min(rj);
+        if overlap > st.max_ratio * r_min {
+            st.max_ratio = overlap / r_min;
             st.worst_pair = index;
         }
         st.contacts += 1;

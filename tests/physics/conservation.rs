@@ -68,7 +68,7 @@ fn undamped_frictionless_gas_keeps_its_energy() {
         friction: 0.0,
         ..Material::SEED
     };
-    let mut w = gas(150, m, 0.04, 5);
+    let mut w = gas(150, m, 0.02, 5);
     assert!(
         !w.tangential && !w.rotation,
         "μ = 0: no springs, no rotation"

@@ -1,0 +1,233 @@
+//! Plane shear of the smoke scene: pressure, profile, containment, friction, servo stability, resume.
+
+use fivefold::run::{self, OutputPlan, RunState};
+use fivefold::scene::Scene;
+
+const SMOKE: &str = include_str!("../../configs/smoke.toml");
+
+fn state(text: &str) -> RunState {
+    let scene = Scene::parse(text, "smoke.toml").unwrap();
+    run::start(&scene, "smoke.toml", text).unwrap().0
+}
+
+fn quiet_plan(dir: &std::path::Path, series_every: u64) -> OutputPlan {
+    OutputPlan {
+        dir: dir.to_path_buf(),
+        series_every,
+        dump_every: 0,
+        checkpoint_every: 0,
+        snapshot_every: 0,
+        snapshot_shear_only: true,
+        progress: false,
+    }
+}
+
+/// Mean v_y of grains in `bins` layers between the plates.
+fn velocity_profile(s: &RunState, bins: usize) -> Vec<f64> {
+    let w = &s.world;
+    let (zb, zt) = (w.plates[0].origin.z, w.plates[1].origin.z);
+    let mut sum = vec![0.0; bins];
+    let mut n = vec![0usize; bins];
+    for i in 0..w.n_free {
+        let b =
+            (((w.pos[i].z - zb) / (zt - zb)) * bins as f64).clamp(0.0, bins as f64 - 1.0) as usize;
+        sum[b] += w.vel[i].y;
+        n[b] += 1;
+    }
+    sum.iter()
+        .zip(&n)
+        .map(|(s, &k)| s / k.max(1) as f64)
+        .collect()
+}
+
+#[test]
+fn smoke_cell_compacts_and_shears_at_constant_pressure() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = state(SMOKE);
+    let n0 = s.world.n_free;
+    let plan = quiet_plan(dir.path(), 50);
+    let mut profiles: Vec<Vec<f64>> = vec![];
+    // Drive in slices so containment is checked all along.
+    loop {
+        run::drive(&mut s, &plan, Some(500)).unwrap();
+        let w = &s.world;
+        assert_eq!(w.n_free, n0);
+        let (zb, zt) = (w.plates[0].origin.z, w.plates[1].origin.z);
+        for i in 0..w.n_free {
+            assert!(
+                w.pos[i].z > zb && w.pos[i].z < zt,
+                "step {}: grain {i} left the gap (z = {}, plates {zb}..{zt})",
+                w.step,
+                w.pos[i].z
+            );
+        }
+        if s.current_stage_code() == 1 && s.strain() > 1.0 {
+            profiles.push(velocity_profile(&s, 8));
+        }
+        if s.finished {
+            break;
+        }
+    }
+    assert!(
+        s.compaction_steps.is_some(),
+        "compaction must end on the pressure criterion"
+    );
+    let ss = run::steady_state(&s.series, 0.25).expect("steady state detected");
+    let p = 5.0e3;
+    let steady: Vec<_> = s
+        .series
+        .iter()
+        .filter(|r| r.stage == 1 && r.strain >= ss.strain.max(1.0))
+        .collect();
+    let p_mean = steady.iter().map(|r| r.p_wall).sum::<f64>() / steady.len() as f64;
+    let mu_mean = steady.iter().map(|r| r.mu_eff).sum::<f64>() / steady.len() as f64;
+    println!(
+        "steady from strain {:.2}: ⟨P_w⟩ = {p_mean:.1} Pa ({:+.2} %), μ_eff = {mu_mean:.3} ± {:.3}, {} samples",
+        ss.strain,
+        100.0 * (p_mean / p - 1.0),
+        ss.mu_std,
+        steady.len()
+    );
+    assert!((p_mean - p).abs() < 0.02 * p, "⟨P_w⟩ = {p_mean}");
+    // Frictional spheres (μ = 0.5) in quasi-static shear: DEM and experiments give μ_eff ≈ 0.3–0.4
+    // (μ(I) rheology: μ_s ≈ 0.38 for glass beads, Jop et al. 2006; Chialvo et al. 2012 find
+    // ≈ 0.36 for μ_p = 0.5 spheres at low inertial number).
+    assert!(mu_mean > 0.25 && mu_mean < 0.45, "μ_eff = {mu_mean}");
+    // Time-averaged velocity profile: monotone from the fixed plate to the moving one.
+    let nb = profiles[0].len();
+    let avg: Vec<f64> = (0..nb)
+        .map(|b| profiles.iter().map(|p| p[b]).sum::<f64>() / profiles.len() as f64)
+        .collect();
+    println!(
+        "v_y(z) / v_y0: {:?}",
+        avg.iter()
+            .map(|v| (v / 0.5 * 100.0).round() / 100.0)
+            .collect::<Vec<_>>()
+    );
+    for k in 1..nb {
+        assert!(
+            avg[k] > avg[k - 1] - 0.02 * 0.5,
+            "profile not monotone at bin {k}: {avg:?}"
+        );
+    }
+    // The layers touching the rough plates slip against them, and a small cell often localises
+    // its shear band next to one plate; the profile must still span most of 0 → v_y0.
+    assert!(
+        avg[0] < 0.5 * 0.5 && avg[nb - 1] > 0.75 * 0.5 && avg[nb - 1] - avg[0] > 0.4 * 0.5,
+        "profile must span 0 → v_y0: {avg:?}"
+    );
+}
+
+/// The plate's vertical speed over the shear stage, split in windows: its r.m.s. must not grow.
+fn servo_envelope(pressure: f64) -> (Vec<f64>, f64) {
+    let text = SMOKE
+        .replace("pressure = 5.0e3", &format!("pressure = {pressure:e}"))
+        .replace("strain = 3.0", "strain = 1.5")
+        .replace("compaction_max_speed = 0.5", "compaction_max_speed = 0.2")
+        // The seed's stiffness keeps the contacts Hertzian (small overlaps) at 50 kPa too.
+        .replace("youngs_modulus = 1.0e7", "youngs_modulus = 1.0e8")
+        .replace("timeseries_every = 50", "timeseries_every = 10");
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = state(&text);
+    run::drive(&mut s, &quiet_plan(dir.path(), 10), None).unwrap();
+    let shear: Vec<f64> = s
+        .series
+        .iter()
+        .filter(|r| r.stage == 1)
+        .map(|r| r.plate_vz)
+        .collect();
+    let w = shear.len() / 4;
+    let rms: Vec<f64> = (0..4)
+        .map(|k| (shear[k * w..(k + 1) * w].iter().map(|v| v * v).sum::<f64>() / w as f64).sqrt())
+        .collect();
+    let p_mean = s
+        .series
+        .iter()
+        .filter(|r| r.stage == 1 && r.strain > 0.5)
+        .map(|r| r.p_wall)
+        .sum::<f64>()
+        / s.series
+            .iter()
+            .filter(|r| r.stage == 1 && r.strain > 0.5)
+            .count() as f64;
+    (rms, p_mean)
+}
+
+#[test]
+fn servo_has_no_growing_oscillation_at_default_tenfold_and_tenth_pressure() {
+    for p in [5.0e3, 5.0e4, 5.0e2] {
+        let (rms, p_mean) = servo_envelope(p);
+        println!(
+            "P = {p:e} Pa: plate v_z r.m.s. per quarter of the shear {rms:?} m/s, ⟨P_w⟩ = {p_mean:.4e} Pa"
+        );
+        assert!(
+            rms[3] <= 2.0 * rms[0].max(rms[1]) + 1e-6,
+            "P = {p}: plate oscillation grows: {rms:?}"
+        );
+        assert!(
+            rms.iter().all(|&r| r < 0.5 * 0.1),
+            "P = {p}: plate saturates the servo speed: {rms:?}"
+        );
+        // A constant η answers a pressure error of ΔP with η·ΔP, so at low P the dilatancy after
+        // shear onset takes longer to catch up: the mean is only loosely bounded here.
+        assert!((p_mean - p).abs() < 0.3 * p, "P = {p}: ⟨P_w⟩ = {p_mean}");
+    }
+}
+
+#[test]
+fn checkpoint_resume_is_bitwise_identical() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = quiet_plan(dir.path(), 50);
+    let steps = 3000;
+    let mut straight = state(SMOKE);
+    run::drive(&mut straight, &plan, Some(steps)).unwrap();
+
+    let dir2 = tempfile::tempdir().unwrap();
+    let plan2 = quiet_plan(dir2.path(), 50);
+    let mut first = state(SMOKE);
+    run::drive(&mut first, &plan2, Some(steps / 2)).unwrap();
+    // drive() leaves a checkpoint; continue from the file alone.
+    let mut resumed = run::resume(&run::checkpoint_path(dir2.path())).unwrap();
+    run::drive(&mut resumed, &plan2, Some(steps / 2)).unwrap();
+
+    let bits = |v: &[glam::DVec3]| {
+        v.iter()
+            .flat_map(|x| x.to_array().map(f64::to_bits))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(straight.world.step, resumed.world.step);
+    assert_eq!(bits(&straight.world.pos), bits(&resumed.world.pos));
+    assert_eq!(bits(&straight.world.vel), bits(&resumed.world.vel));
+    assert_eq!(bits(&straight.world.omega), bits(&resumed.world.omega));
+    assert_eq!(bits(&straight.world.springs), bits(&resumed.world.springs));
+    assert_eq!(straight.series, resumed.series);
+    // The time series on disk matches the checkpoint it was written with.
+    let csv = std::fs::read_to_string(dir2.path().join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), resumed.series.len() + 1);
+}
+
+#[test]
+fn every_output_is_written_and_readable() {
+    let text = SMOKE.replace("[output]\ntimeseries_every = 50", "[output]\ntimeseries_every = 50\ndump_every = 1000\nsnapshot_every = 1000\nsnapshot_shear_only = false");
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::parse(&text, "smoke.toml").unwrap();
+    let mut s = run::start(&scene, "smoke.toml", &text).unwrap().0;
+    let plan = OutputPlan::from_scene(&scene, dir.path().to_path_buf(), false);
+    run::drive(&mut s, &plan, Some(2000)).unwrap();
+    let frames = fivefold::io::dump::read_dump(&dir.path().join("dump.0000002000.txt")).unwrap();
+    assert_eq!(frames.len(), 1);
+    assert_eq!(frames[0].positions.len(), s.world.len());
+    assert_eq!(frames[0].periodic, [true, true, false]);
+    let snap: fivefold::snapshot::Snapshot =
+        fivefold::io::checkpoint::load(&dir.path().join("snap.0000002000.bin")).unwrap();
+    assert_eq!(snap.step, 2000);
+    assert_eq!(snap.n_free, s.world.n_free);
+    // No temporary files are left behind.
+    assert!(
+        std::fs::read_dir(dir.path()).unwrap().all(|e| !e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .ends_with(".tmp"))
+    );
+}

@@ -1,0 +1,4 @@
+//! The plane-shear cell: compaction, servo, shear, outputs, checkpoints, scene errors.
+
+mod cell;
+mod scenes;
