@@ -343,7 +343,11 @@ pub fn convergence_table() -> Vec<ConvergenceRow> {
                 } else {
                     f64::NAN
                 },
-                err_time: (r.contact_time - tc).abs() / tc,
+                err_time: if e_target == 1.0 {
+                    (r.contact_time - tc).abs() / tc
+                } else {
+                    f64::NAN
+                },
                 err_restitution: (r.restitution - e_target).abs() / e_target,
                 wall_seconds: r.wall_seconds,
                 steps: r.steps,
