@@ -155,6 +155,7 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
         dir.display()
     );
     let plan = OutputPlan::from_scene(&scene, dir.clone(), !a.quiet);
+    run::install_interrupt_handler();
     let t0 = std::time::Instant::now();
     let result = run::drive(&mut state, &plan, a.steps);
     let wall = t0.elapsed().as_secs_f64();

@@ -132,6 +132,19 @@ pub enum RunError {
         path: String,
         source: std::io::Error,
     },
+    #[error("interrupted at step {step}; the checkpoint is written: continue with --resume")]
+    Interrupted { step: u64 },
+}
+
+/// Set by SIGINT (Ctrl-C): the run stops after the current step and writes a checkpoint.
+pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Installs the SIGINT handler once.
+pub fn install_interrupt_handler() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst));
+    });
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
@@ -413,6 +426,15 @@ pub fn drive(
         }
         if max_steps.is_some_and(|m| done >= m) {
             break;
+        }
+        if INTERRUPTED.load(std::sync::atomic::Ordering::SeqCst) {
+            if let Some(b) = &bar {
+                b.abandon_with_message("interrupted: writing a checkpoint");
+            }
+            write_checkpoint(state, plan)?;
+            return Err(RunError::Interrupted {
+                step: state.world.step,
+            });
         }
         let going = state.advance()?;
         done += 1;

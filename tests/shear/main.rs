@@ -1,4 +1,5 @@
 //! The plane-shear cell: compaction, servo, shear, outputs, checkpoints, scene errors.
 
 mod cell;
+mod reliability;
 mod scenes;

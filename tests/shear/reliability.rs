@@ -1,0 +1,228 @@
+//! Faults: SIGKILL and resume, SIGINT, injected numerical faults, mutated scene files.
+
+use fivefold::run;
+use fivefold::scene::Scene;
+use rand::{Rng, SeedableRng};
+use std::process::Command;
+
+const SMOKE: &str = include_str!("../../configs/smoke.toml");
+const BIN: &str = env!("CARGO_BIN_EXE_fivefold");
+
+fn scene_file(dir: &std::path::Path) -> std::path::PathBuf {
+    let p = dir.join("scene.toml");
+    std::fs::write(
+        &p,
+        SMOKE.replace(
+            "timeseries_every = 50",
+            "timeseries_every = 50\ncheckpoint_every = 2000",
+        ),
+    )
+    .unwrap();
+    p
+}
+
+fn load(dir: &std::path::Path) -> run::RunState {
+    run::resume(&run::checkpoint_path(dir)).unwrap()
+}
+
+#[test]
+fn sigkill_then_resume_ends_bitwise_equal_to_an_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = scene_file(tmp.path());
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let ok = Command::new(BIN)
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            a.to_str().unwrap(),
+        ])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(std::process::id() as u64);
+    let wait = rng.gen_range(800..2500);
+    let mut child = Command::new(BIN)
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            b.to_str().unwrap(),
+        ])
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(wait));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    // Nothing half-written: the checkpoint loads and the CSV has whole rows only.
+    let killed = load(&b);
+    let csv = std::fs::read_to_string(b.join("timeseries.csv")).unwrap();
+    assert!(
+        csv.lines().all(|l| l.split(',').count() == 12),
+        "truncated CSV row"
+    );
+    assert_eq!(csv.lines().count(), killed.series.len() + 1);
+    println!(
+        "killed after {wait} ms; last checkpoint at step {}",
+        killed.world.step
+    );
+
+    let ok = Command::new(BIN)
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--resume",
+            "--out",
+            b.to_str().unwrap(),
+        ])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let (sa, sb) = (load(&a), load(&b));
+    assert_eq!(sa.world.step, sb.world.step);
+    let bits = |v: &[glam::DVec3]| {
+        v.iter()
+            .flat_map(|x| x.to_array().map(f64::to_bits))
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(bits(&sa.world.pos), bits(&sb.world.pos));
+    assert_eq!(bits(&sa.world.vel), bits(&sb.world.vel));
+    assert_eq!(bits(&sa.world.springs), bits(&sb.world.springs));
+    assert_eq!(sa.series, sb.series);
+    assert_eq!(
+        std::fs::read(a.join("timeseries.csv")).unwrap(),
+        std::fs::read(b.join("timeseries.csv")).unwrap()
+    );
+}
+
+#[test]
+fn sigint_stops_cleanly_with_a_checkpoint() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = scene_file(tmp.path());
+    let out = tmp.path().join("c");
+    let child = Command::new(BIN)
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(900));
+    Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let res = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&res.stderr);
+    if res.status.success() {
+        // The machine was fast enough to finish first: nothing to interrupt.
+        assert!(load(&out).finished);
+        return;
+    }
+    assert!(err.contains("interrupted at step"), "{err}");
+    let s = load(&out);
+    assert!(
+        err.contains(&format!("interrupted at step {}", s.world.step)),
+        "checkpoint must hold the last step: {err}"
+    );
+}
+
+fn world() -> fivefold::dem::World {
+    let b = Scene::parse(SMOKE, "smoke.toml")
+        .unwrap()
+        .build("smoke.toml")
+        .unwrap();
+    b.world
+}
+
+#[test]
+fn injected_nan_is_named_with_step_and_grain() {
+    let mut w = world();
+    for _ in 0..100 {
+        w.step().unwrap();
+    }
+    w.vel[42].x = f64::NAN;
+    let mut err = None;
+    for _ in 0..20 {
+        if let Err(e) = w.step() {
+            err = Some(e);
+            break;
+        }
+    }
+    let e = err.expect("NaN must be caught").to_string();
+    println!("{e}");
+    assert!(
+        e.contains("non-finite") && e.contains("grain 42") && e.contains("step"),
+        "{e}"
+    );
+}
+
+#[test]
+fn teleported_grain_is_named_with_both_ids() {
+    let mut w = world();
+    for _ in 0..100 {
+        w.step().unwrap();
+    }
+    // Put grain 7 nearly on top of grain 8; check every step so the first victim pair is named.
+    w.limits.check_interval = 1;
+    w.pos[7] = w.pos[8] + glam::DVec3::new(1e-4, 0.0, 0.0);
+    let mut err = None;
+    for _ in 0..20 {
+        if let Err(e) = w.step() {
+            err = Some(e);
+            break;
+        }
+    }
+    let e = err.expect("teleport must be caught").to_string();
+    println!("{e}");
+    assert!(
+        e.contains("overlap") && e.contains('7') && e.contains('8'),
+        "{e}"
+    );
+}
+
+#[test]
+fn mutated_scene_files_never_panic() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
+    let base = SMOKE.as_bytes();
+    let mut rejected = 0;
+    for _ in 0..3000 {
+        let mut b = base.to_vec();
+        for _ in 0..rng.gen_range(1..6) {
+            let k = rng.gen_range(0..b.len());
+            match rng.gen_range(0..3) {
+                0 => b[k] = rng.r#gen(),
+                1 => {
+                    b.remove(k);
+                }
+                _ => b.insert(k, b"0123456789.-e[]=\"\n"[rng.gen_range(0..18)]),
+            }
+        }
+        let text = String::from_utf8_lossy(&b).to_string();
+        let r = std::panic::catch_unwind(|| match Scene::parse(&text, "m.toml") {
+            Ok(s) if s.grains.generate.as_ref().is_none_or(|g| g.count <= 2000) => {
+                s.build("m.toml").map(|_| ())
+            }
+            Ok(_) => Ok(()),
+            Err(e) => Err(e),
+        });
+        match r {
+            Err(_) => panic!("panic on:\n{text}"),
+            Ok(Err(e)) => {
+                rejected += 1;
+                assert!(e.to_string().starts_with("m.toml"), "{e}");
+            }
+            Ok(Ok(())) => {}
+        }
+    }
+    println!("3000 mutated scenes: {rejected} rejected with a message, none panicked");
+    assert!(rejected > 1000);
+}
