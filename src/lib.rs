@@ -9,6 +9,8 @@ pub mod dem;
 pub mod io;
 #[cfg(feature = "render")]
 pub mod render;
+#[cfg(feature = "rerun")]
+pub mod record;
 pub mod run;
 pub mod scene;
 pub mod snapshot;
