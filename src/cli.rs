@@ -47,6 +47,27 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Record the run to a Rerun file (written as FILE.tmp, renamed at the end).
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "FILE.rrd")]
+    pub rerun: Option<PathBuf>,
+    /// Log a snapshot to the Rerun file every N steps (default: the scene's time-series
+    /// interval × 10); every time-series row is logged.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "N")]
+    pub rerun_every: Option<u64>,
+    /// Colour the recorded grains by `spin` (|ω|) or `vy`.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "FIELD", default_value = "spin")]
+    pub rerun_color: Option<String>,
+    /// Tessellate every recorded frame: log the per-grain LFFS and colour by it (slow).
+    #[cfg(feature = "rerun")]
+    #[arg(long)]
+    pub rerun_lffs: bool,
+    /// Do not record the strong and weak force networks.
+    #[cfg(feature = "rerun")]
+    #[arg(long)]
+    pub rerun_no_networks: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -132,6 +153,9 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
         progress: !a.quiet,
     };
     let t0 = std::time::Instant::now();
+    #[cfg(feature = "rerun")]
+    let result = drive_recorded(&mut state, &plan, &a, scene.output.timeseries_every)?;
+    #[cfg(not(feature = "rerun"))]
     let result = run::drive(&mut state, &plan, a.steps);
     let wall = t0.elapsed().as_secs_f64();
     if let Err(e) = &result {
@@ -162,4 +186,67 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
     crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
     eprint!("{summary}");
     Ok(())
+}
+
+/// [`run::drive`], recording to the Rerun file of `--rerun` when given. Recording errors stop
+/// the recording (with a warning), not the run; the file is closed and renamed even when the
+/// run fails, so it shows the state up to the failure.
+#[cfg(feature = "rerun")]
+fn drive_recorded(
+    state: &mut RunState,
+    plan: &OutputPlan,
+    a: &RunArgs,
+    series_every: u64,
+) -> Result<Result<(), run::RunError>> {
+    use crate::record::{Coloring, RecordOptions, Recorder};
+    let Some(path) = &a.rerun else {
+        return Ok(run::drive(state, plan, a.steps));
+    };
+    let name = a.rerun_color.as_deref().unwrap_or("spin");
+    let coloring = Coloring::from_name(name)
+        .with_context(|| format!("--rerun-color {name}: expected `spin` or `vy`"))?;
+    let opts = RecordOptions {
+        coloring,
+        lffs: a.rerun_lffs,
+        networks: !a.rerun_no_networks,
+    };
+    let every = a
+        .rerun_every
+        .unwrap_or(if series_every > 0 { series_every * 10 } else { 2000 })
+        .max(1);
+    let mut rec = Recorder::create(path)?;
+    let mut rows = 0usize;
+    let mut last_frame = None;
+    let mut log = |rec: &mut Recorder, st: &RunState, force: bool| -> Result<()> {
+        for r in &st.series[rows.min(st.series.len())..] {
+            rec.log_series(r)?;
+        }
+        rows = st.series.len();
+        let step = st.world.step;
+        if (force || step.is_multiple_of(every)) && last_frame != Some(step) {
+            rec.log_snapshot(&st.snapshot(), &opts)?;
+            last_frame = Some(step);
+        }
+        Ok(())
+    };
+    let mut failed = log(&mut rec, state, true).err();
+    let mut observer = |st: &RunState| {
+        if failed.is_none() {
+            failed = log(&mut rec, st, false).err();
+        }
+    };
+    let result = run::drive_observed(state, plan, a.steps, Some(&mut observer));
+    if failed.is_none() {
+        failed = log(&mut rec, state, true).err();
+    }
+    let (frames, nrows) = (rec.frames(), rec.rows());
+    let out = rec.finish()?;
+    if let Some(e) = failed {
+        eprintln!("warning: Rerun recording stopped early: {e:#}");
+    }
+    eprintln!(
+        "Rerun recording {} ({frames} frames, {nrows} series rows)",
+        out.display()
+    );
+    Ok(result)
 }

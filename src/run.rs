@@ -356,6 +356,16 @@ pub fn drive(
     plan: &OutputPlan,
     max_steps: Option<u64>,
 ) -> Result<(), RunError> {
+    drive_observed(state, plan, max_steps, None)
+}
+
+/// [`drive`], calling `observer` after every step (after the series row and dump of that step).
+pub fn drive_observed(
+    state: &mut RunState,
+    plan: &OutputPlan,
+    max_steps: Option<u64>,
+    mut observer: Option<&mut dyn FnMut(&RunState)>,
+) -> Result<(), RunError> {
     std::fs::create_dir_all(&plan.dir).map_err(io_err(&plan.dir))?;
     let bar = if plan.progress {
         let b = indicatif::ProgressBar::new(0);
@@ -417,6 +427,9 @@ pub fn drive(
         }
         if plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every) {
             write_checkpoint(state, plan)?;
+        }
+        if let Some(f) = observer.as_deref_mut() {
+            f(state);
         }
         if let Some(b) = &bar {
             b.set_position(state.stage_step);
