@@ -212,7 +212,11 @@ fn drive_recorded(
     };
     let every = a
         .rerun_every
-        .unwrap_or(if series_every > 0 { series_every * 10 } else { 2000 })
+        .unwrap_or(if series_every > 0 {
+            series_every * 10
+        } else {
+            2000
+        })
         .max(1);
     let mut rec = Recorder::create(path)?;
     let mut rows = 0usize;

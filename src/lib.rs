@@ -7,10 +7,10 @@ pub mod cli;
 pub mod convergence;
 pub mod dem;
 pub mod io;
-#[cfg(feature = "render")]
-pub mod render;
 #[cfg(feature = "rerun")]
 pub mod record;
+#[cfg(feature = "render")]
+pub mod render;
 pub mod run;
 pub mod scene;
 pub mod snapshot;

@@ -111,7 +111,11 @@ fn quantile(values: impl Iterator<Item = f64>, q: f64) -> Option<f64> {
 }
 
 fn gradient_color(g: colorous::Gradient, t: f64) -> Color {
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 };
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let c = g.eval_continuous(t);
     Color::from_rgb(c.r, c.g, c.b)
 }
@@ -244,7 +248,10 @@ impl Recorder {
             )
             .with_component::<rerun::components::Scalar>(
                 "coordination",
-                coordination.iter().map(|&c| f64::from(c)).collect::<Vec<_>>(),
+                coordination
+                    .iter()
+                    .map(|&c| f64::from(c))
+                    .collect::<Vec<_>>(),
             );
         if let Some(l) = &lffs {
             fields = fields.with_component::<rerun::components::Scalar>("lffs", l.clone());
@@ -264,11 +271,8 @@ impl Recorder {
         // Force networks.
         if opts.networks {
             let nf = n as u32;
-            let grain: Vec<&crate::snapshot::Contact> = s
-                .contacts
-                .iter()
-                .filter(|c| c.i < nf || c.j < nf)
-                .collect();
+            let grain: Vec<&crate::snapshot::Contact> =
+                s.contacts.iter().filter(|c| c.i < nf || c.j < nf).collect();
             let threshold = if grain.is_empty() {
                 0.0
             } else {

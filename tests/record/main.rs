@@ -103,7 +103,10 @@ fn snapshot(step: u64, seed: u64) -> Snapshot {
         n_free,
         ids: (0..nn as u32).collect(),
         body,
-        vel: pos.iter().map(|p| DVec3::new(0.0, p.z / top, 0.0)).collect(),
+        vel: pos
+            .iter()
+            .map(|p| DVec3::new(0.0, p.z / top, 0.0))
+            .collect(),
         omega: (0..nn).map(|k| DVec3::new(k as f64, 0.0, 1.0)).collect(),
         force: vec![DVec3::ZERO; nn],
         radius: vec![r; nn],
@@ -163,7 +166,11 @@ fn read_back(path: &Path) -> BTreeMap<String, EntityLog> {
                 e.steps.extend_from_slice(col.times_raw());
             }
         }
-        let descs: Vec<_> = chunk.components().component_descriptors().cloned().collect();
+        let descs: Vec<_> = chunk
+            .components()
+            .component_descriptors()
+            .cloned()
+            .collect();
         for d in descs {
             let arr = chunk
                 .components()
@@ -231,7 +238,10 @@ fn recording_round_trip() {
     assert_eq!((rec.frames(), rec.rows()), (3, 6));
     let final_path = rec.finish().expect("finish");
     assert_eq!(final_path, path);
-    assert!(path.exists() && !tmp_path(&path).exists(), "renamed on finish");
+    assert!(
+        path.exists() && !tmp_path(&path).exists(),
+        "renamed on finish"
+    );
 
     let log = read_back(&path);
     let names: Vec<&String> = log.keys().collect();
@@ -281,8 +291,8 @@ fn recording_round_trip() {
         .filter(|c| c.i < nf || c.j < nf)
         .collect();
     assert_eq!(grain_contacts.len() + 2, s0.contacts.len());
-    let mean = grain_contacts.iter().map(|c| c.normal_force).sum::<f64>()
-        / grain_contacts.len() as f64;
+    let mean =
+        grain_contacts.iter().map(|c| c.normal_force).sum::<f64>() / grain_contacts.len() as f64;
     let n_strong = grain_contacts
         .iter()
         .filter(|c| c.normal_force > mean)
@@ -323,7 +333,10 @@ fn unfinished_recording_never_takes_the_final_name() {
             .unwrap();
         // Dropped without finish: an interrupted run.
     }
-    assert!(!path.exists(), "an unfinished recording must not appear under the final name");
+    assert!(
+        !path.exists(),
+        "an unfinished recording must not appear under the final name"
+    );
     assert!(tmp_path(&path).exists());
     // What was logged is still readable.
     let log = read_back(&tmp_path(&path));
