@@ -7,6 +7,8 @@ pub mod cli;
 pub mod convergence;
 pub mod dem;
 pub mod io;
+#[cfg(feature = "rerun")]
+pub mod record;
 #[cfg(feature = "render")]
 pub mod render;
 pub mod run;
