@@ -71,7 +71,7 @@ impl Default for AnalysisOptions {
             filters: Filters::default(),
             gr_max: 5.0,
             gr_dr: 0.02,
-            steady_block: 0.5,
+            steady_block: 0.1,
             thresholds: Thresholds::default(),
             figures: true,
         }
