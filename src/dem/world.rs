@@ -318,6 +318,13 @@ impl World {
         } else {
             None
         };
+        // Every 16th build, renumber the grains in cell order so that neighbours sit close in
+        // memory (the gather and the pair loop then hit the cache). `perm[new] = old`.
+        let perm = if self.nlist.builds.is_multiple_of(16) {
+            self.sort_grains_by_cell()
+        } else {
+            None
+        };
         let body = &self.body;
         self.nlist
             .build(&self.domain, &self.pos, &self.radius, |i, j| {
@@ -345,16 +352,73 @@ impl World {
                     .ok()
                     .map(|k| s + k)
             };
+            let perm = perm.as_deref();
             self.springs = self
                 .nlist
                 .pairs
                 .par_iter()
-                .map(|p| find(p.i as usize, p.j).map_or(DVec3::ZERO, |k| old_springs[k]))
+                .map(|p| {
+                    let (a, b) = match perm {
+                        Some(perm) => {
+                            let (a, b) = (perm[p.i as usize], perm[p.j as usize]);
+                            (a.min(b), a.max(b))
+                        }
+                        None => (p.i, p.j),
+                    };
+                    find(a as usize, b).map_or(DVec3::ZERO, |k| old_springs[k])
+                })
                 .collect();
         }
         self.pair_out.clear();
         self.pair_out
             .resize(self.nlist.pairs.len(), PairOut::default());
+    }
+
+    /// Reorders the free grains by grid cell (plate spheres keep their place). Returns
+    /// `perm[new] = old` for sphere indices, or None when the order did not change.
+    fn sort_grains_by_cell(&mut self) -> Option<Vec<u32>> {
+        let n = self.n_free;
+        if n < 2 {
+            return None;
+        }
+        let r_max = self.radius.iter().cloned().fold(0.0, f64::max);
+        let cell = 2.0 * r_max + self.nlist.skin;
+        let lo = self.domain.lo;
+        let key = |p: DVec3| -> (i64, i64, i64) {
+            let c = (p - lo) / cell;
+            (c.z.floor() as i64, c.y.floor() as i64, c.x.floor() as i64)
+        };
+        let mut order: Vec<u32> = (0..n as u32).collect();
+        order.sort_by_key(|&i| (key(self.pos[i as usize]), i));
+        if order.iter().enumerate().all(|(k, &i)| k as u32 == i) {
+            return None;
+        }
+        let mut perm: Vec<u32> = order;
+        perm.extend(n as u32..self.pos.len() as u32);
+        fn apply<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
+            let old = std::mem::take(v);
+            *v = perm.iter().map(|&k| old[k as usize]).collect();
+        }
+        apply(&mut self.id, &perm);
+        apply(&mut self.pos, &perm);
+        apply(&mut self.vel, &perm);
+        apply(&mut self.omega, &perm);
+        apply(&mut self.force, &perm);
+        apply(&mut self.torque, &perm);
+        apply(&mut self.radius, &perm);
+        apply(&mut self.mass, &perm);
+        apply(&mut self.inv_mass, &perm);
+        apply(&mut self.inv_inertia, &perm);
+        apply(&mut self.body, &perm);
+        let np = self.planes.len();
+        if np > 0 && !self.plane_springs.is_empty() {
+            let old = std::mem::take(&mut self.plane_springs);
+            self.plane_springs = (0..n)
+                .flat_map(|k| (0..np).map(move |w| (k, w)))
+                .map(|(k, w)| old[perm[k] as usize * np + w])
+                .collect();
+        }
+        Some(perm)
     }
 
     /// The force stage alone (pairs, planes, gather, plate totals), for tests and tools: it also

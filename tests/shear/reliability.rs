@@ -149,7 +149,9 @@ fn injected_nan_is_named_with_step_and_grain() {
     for _ in 0..100 {
         w.step().unwrap();
     }
-    w.vel[42].x = f64::NAN;
+    w.limits.check_interval = 1;
+    w.vel[42] = glam::DVec3::splat(f64::NAN);
+    let id = w.id[42];
     let mut err = None;
     for _ in 0..20 {
         if let Err(e) = w.step() {
@@ -160,7 +162,7 @@ fn injected_nan_is_named_with_step_and_grain() {
     let e = err.expect("NaN must be caught").to_string();
     println!("{e}");
     assert!(
-        e.contains("non-finite") && e.contains("grain 42") && e.contains("step"),
+        e.contains("non-finite") && e.contains(&format!("grain {id}")) && e.contains("step"),
         "{e}"
     );
 }
@@ -174,6 +176,7 @@ fn teleported_grain_is_named_with_both_ids() {
     // Put grain 7 nearly on top of grain 8; check every step so the first victim pair is named.
     w.limits.check_interval = 1;
     w.pos[7] = w.pos[8] + glam::DVec3::new(1e-4, 0.0, 0.0);
+    let (a, b) = (w.id[7], w.id[8]);
     let mut err = None;
     for _ in 0..20 {
         if let Err(e) = w.step() {
@@ -184,7 +187,9 @@ fn teleported_grain_is_named_with_both_ids() {
     let e = err.expect("teleport must be caught").to_string();
     println!("{e}");
     assert!(
-        e.contains("overlap") && e.contains('7') && e.contains('8'),
+        e.contains("overlap")
+            && (e.contains(&format!("grains {a} and {b}"))
+                || e.contains(&format!("grains {b} and {a}"))),
         "{e}"
     );
 }

@@ -54,24 +54,24 @@ fn bad_scenes_are_refused_with_file_key_and_reason() {
             SMOKE.replace("friction = 0.5", "friction = -0.2"),
             "material.friction",
         ),
-        (SMOKE.replace("count = 600", "count = 60000"), "grains"),
+        (SMOKE.replace("count = 1100", "count = 60000"), "grains"),
         (
-            SMOKE.replace("size = [0.06, 0.06, 0.17]", "size = [0.06, 0.06, 0.02]"),
+            SMOKE.replace("size = [0.08, 0.08, 0.17]", "size = [0.08, 0.08, 0.02]"),
             "domain.size",
         ),
         (
-            SMOKE.replace("size = [0.06, 0.06, 0.17]", "size = [0.06, 0.06, 0.03]"),
+            SMOKE.replace("size = [0.08, 0.08, 0.17]", "size = [0.08, 0.08, 0.03]"),
             "grains",
         ),
         (
-            SMOKE.replace("size = [0.06, 0.06, 0.17]", "size = [0.01, 0.06, 0.17]"),
+            SMOKE.replace("size = [0.08, 0.08, 0.17]", "size = [0.01, 0.08, 0.17]"),
             "domain.size",
         ),
         (
-            SMOKE.replace("strain = 3.0", "strain = 3.0\n\n[time]\ndt = 1e-3"),
+            SMOKE.replace("strain = 5.0", "strain = 3.0\n\n[time]\ndt = 1e-3"),
             "time.dt",
         ),
-        (SMOKE.replace("count = 600", "count = \"many\""), "count"),
+        (SMOKE.replace("count = 1100", "count = \"many\""), "count"),
         (
             SMOKE.replace("pressure = 5.0e3", "pressure = 0.0"),
             "shear.pressure",
