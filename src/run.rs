@@ -139,11 +139,17 @@ pub enum RunError {
 /// Set by SIGINT (Ctrl-C): the run stops after the current step and writes a checkpoint.
 pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Installs the SIGINT handler once.
+/// Installs the SIGINT handler once: the handler only sets [`INTERRUPTED`] (async-signal-safe).
 pub fn install_interrupt_handler() {
+    extern "C" fn on_sigint(_: libc::c_int) {
+        INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst);
+    }
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
-        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, std::sync::atomic::Ordering::SeqCst));
+        // SAFETY: the handler touches one atomic and nothing else.
+        unsafe {
+            libc::signal(libc::SIGINT, on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t);
+        }
     });
 }
 
