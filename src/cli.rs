@@ -29,6 +29,12 @@ pub enum Command {
     },
     /// Engine benchmark: particle-steps per second with 1 and 2 threads.
     Bench(BenchArgs),
+    /// PNG frames of a simulated scene (or `default`) or of a LAMMPS dump.
+    #[cfg(feature = "render")]
+    Render(crate::render_cmd::RenderArgs),
+    /// Open the interactive explorer (the default without a subcommand).
+    #[cfg(feature = "gui")]
+    Gui(crate::app::GuiArgs),
 }
 
 #[derive(clap::Args, Debug, Default)]
@@ -47,6 +53,10 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also write a PNG picture (LFFS) into `<out>/frames` every this many steps.
+    #[cfg(feature = "render")]
+    #[arg(long)]
+    pub frames_every: Option<u64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -67,11 +77,33 @@ pub struct BenchArgs {
 
 pub fn main_with(cli: Cli) -> Result<()> {
     match cli.command {
-        None => cmd_run(RunArgs::default()),
+        None => no_subcommand(),
+        #[cfg(feature = "render")]
+        Some(Command::Render(a)) => crate::render_cmd::cmd_render(&a),
+        #[cfg(feature = "gui")]
+        Some(Command::Gui(a)) => crate::app::run_gui(a),
         Some(Command::Run(a)) => cmd_run(a),
         Some(Command::Convergence { out }) => crate::convergence::cmd_convergence(&out),
         Some(Command::Bench(a)) => crate::bench::cmd_bench(&a.which, a.steps, a.grains, a.checkpoint.as_deref()),
     }
+}
+
+/// `fivefold` alone: the explorer on the default scene when there is a display; otherwise one
+/// line saying so and the default scene headless, with a few PNG frames.
+fn no_subcommand() -> Result<()> {
+    #[cfg(feature = "gui")]
+    {
+        match crate::app::run_gui(crate::app::GuiArgs::default()) {
+            Ok(()) => return Ok(()),
+            Err(e) => eprintln!("no window ({e:#}); running the default scene headless instead"),
+        }
+    }
+    let a = RunArgs {
+        #[cfg(feature = "render")]
+        frames_every: Some(5000),
+        ..RunArgs::default()
+    };
+    cmd_run(a)
 }
 
 fn load_scene(path: Option<&PathBuf>) -> Result<(Scene, String, String)> {
@@ -132,6 +164,12 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
         progress: !a.quiet,
     };
     let t0 = std::time::Instant::now();
+    #[cfg(feature = "render")]
+    let result = match a.frames_every.filter(|&n| n > 0) {
+        Some(every) => drive_with_frames(&mut state, &plan, a.steps, every, &dir.join("frames")),
+        None => run::drive(&mut state, &plan, a.steps),
+    };
+    #[cfg(not(feature = "render"))]
     let result = run::drive(&mut state, &plan, a.steps);
     let wall = t0.elapsed().as_secs_f64();
     if let Err(e) = &result {
@@ -161,5 +199,50 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
     }
     crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
     eprint!("{summary}");
+    Ok(())
+}
+
+/// `run::drive` in chunks of `every` steps with an LFFS picture after each.
+#[cfg(feature = "render")]
+fn drive_with_frames(
+    state: &mut RunState,
+    plan: &OutputPlan,
+    max_steps: Option<u64>,
+    every: u64,
+    frames: &std::path::Path,
+) -> Result<(), run::RunError> {
+    use crate::render::view::ViewOptions;
+    let io = |e: std::io::Error| run::RunError::Io {
+        path: frames.display().to_string(),
+        source: e,
+    };
+    std::fs::create_dir_all(frames).map_err(io)?;
+    let mut renderer = match crate::render::Renderer::new_headless() {
+        Ok(r) => Some(r),
+        Err(e) => {
+            eprintln!("no PNG frames: {e}");
+            None
+        }
+    };
+    let opts = ViewOptions {
+        show_strong: true,
+        ..ViewOptions::default()
+    };
+    let mut done = 0u64;
+    loop {
+        if let Some(r) = renderer.as_mut() {
+            let s = state.snapshot();
+            let path = frames.join(format!("frame_{:010}.png", s.step));
+            if let Err(e) = crate::render_cmd::render_snapshot(r, &s, &opts, (1280, 720), &path) {
+                eprintln!("frame at step {}: {e:#}", s.step);
+            }
+        }
+        if state.finished || max_steps.is_some_and(|m| done >= m) {
+            break;
+        }
+        let chunk = max_steps.map_or(every, |m| every.min(m - done));
+        run::drive(state, plan, Some(chunk))?;
+        done += chunk;
+    }
     Ok(())
 }

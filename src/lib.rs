@@ -9,6 +9,10 @@ pub mod dem;
 pub mod io;
 #[cfg(feature = "render")]
 pub mod render;
+#[cfg(feature = "render")]
+pub mod render_cmd;
+#[cfg(feature = "gui")]
+pub mod app;
 pub mod run;
 pub mod scene;
 pub mod snapshot;

@@ -7,7 +7,8 @@
 //! or read back into an [`image::RgbaImage`] ([`Renderer`]), on which the
 //! colour bar is drawn on the CPU.
 //!
-//! This module is self-contained: it references no other module of the crate.
+//! The drawing code is self-contained; [`view`] turns a [`crate::snapshot::Snapshot`] into a
+//! [`Frame`] (fields, force network, picking).
 
 mod camera;
 mod colorbar;
@@ -16,6 +17,7 @@ mod cull;
 mod font;
 mod headless;
 mod scene;
+pub mod view;
 
 #[cfg(test)]
 mod tests;
@@ -25,9 +27,9 @@ pub use colorbar::{ColorBarLayout, colorbar_layout, draw_colorbar, format_tick};
 pub use colormap::ColorMap;
 pub use font::{draw_text, text_width};
 pub use headless::{Renderer, save_png_atomic};
-pub use scene::{MSAA_SAMPLES, SceneRenderer, SceneStats, facing_shading};
+pub use scene::{MSAA_SAMPLES, NO_VALUE_COLOR, SceneRenderer, SceneStats, facing_shading};
 
-/// One particle. `value` is mapped to a colour through [`Frame::colormap`] and [`Frame::range`].
+/// One particle (a NaN `value` is drawn grey). `value` is mapped to a colour through [`Frame::colormap`] and [`Frame::range`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sphere {
     pub center: [f32; 3],

@@ -9,6 +9,8 @@ use super::cull::{Culler, FULL_RECT};
 
 /// MSAA sample count of the internal colour and depth targets.
 pub const MSAA_SAMPLES: u32 = 4;
+/// Colour of spheres whose value is NaN (sRGB).
+pub const NO_VALUE_COLOR: [u8; 3] = [150, 150, 150];
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
 /// Shading constants (shared with the shaders through the uniform buffer).
@@ -359,7 +361,12 @@ impl SceneRenderer {
             {
                 continue;
             }
-            let c = frame.colormap.sample(frame.normalize(s.value));
+            // NaN: no value (plate spheres, empty cells): neutral grey.
+            let c = if s.value.is_nan() {
+                NO_VALUE_COLOR
+            } else {
+                frame.colormap.sample(frame.normalize(s.value))
+            };
             self.candidates.push(SphereInstance {
                 center_radius: [s.center[0], s.center[1], s.center[2], s.radius],
                 color: [c[0], c[1], c[2], 255],

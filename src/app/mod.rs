@@ -1,0 +1,913 @@
+//! The interactive explorer (feature `gui`): eframe 0.37 with the wgpu backend.
+//!
+//! The simulation runs in its own thread ([`sim_thread`]); the window draws the newest
+//! snapshot with [`crate::render::SceneRenderer`] into a wgpu texture registered with
+//! egui-wgpu's renderer and shown as an image. All window logic lives in
+//! [`ExplorerApp::draw`], which also runs without a GPU (the picture is then skipped), so the
+//! state logic can be tested with a bare `egui::Context`.
+
+pub mod sim_thread;
+
+use crate::analysis::grain::{FieldOptions, GrainFields, Slab as FlowSlab, grain_fields};
+use crate::render::view::{ColorBy, ViewData, ViewOptions, build_view, camera_ray, pick};
+use crate::render::{Camera, ColorMap, SceneRenderer, Slab, format_tick};
+use crate::scene::DEFAULT_SCENE;
+use crate::snapshot::Snapshot;
+use anyhow::{Result, bail};
+use egui::{Color32, Pos2, Rect, Sense, Vec2};
+use egui_plot::{Line, Plot};
+use sim_thread::{Param, SimCommand, SimFrame, SimHandle};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+#[derive(clap::Args, Debug, Clone, Default)]
+pub struct GuiArgs {
+    /// Scene file (TOML); omitted: the embedded default scene.
+    pub scene: Option<PathBuf>,
+    /// Print window frames/s and simulation steps/s after this many seconds, then quit.
+    #[arg(long)]
+    pub bench_seconds: Option<f64>,
+    /// With --bench-seconds: no window, only the simulation thread (the headless reference).
+    #[arg(long)]
+    pub headless: bool,
+    /// Start paused.
+    #[arg(long)]
+    pub paused: bool,
+    /// Simulation steps between published snapshots (default 20).
+    #[arg(long)]
+    pub steps_per_frame: Option<u32>,
+}
+
+fn scene_source(args: &GuiArgs) -> Result<(String, String)> {
+    Ok(match &args.scene {
+        Some(p) => (
+            std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
+            p.display().to_string(),
+        ),
+        None => (DEFAULT_SCENE.to_string(), "default.toml (embedded)".into()),
+    })
+}
+
+/// Whether a display server is named in the environment.
+pub fn display_available() -> bool {
+    ["DISPLAY", "WAYLAND_DISPLAY"]
+        .iter()
+        .any(|k| std::env::var_os(k).is_some_and(|v| !v.is_empty()))
+}
+
+/// Opens the explorer (or runs the headless benchmark).
+pub fn run_gui(args: GuiArgs) -> Result<()> {
+    let (text, file) = scene_source(&args)?;
+    if args.headless {
+        let secs = args.bench_seconds.unwrap_or(10.0);
+        let sim = SimHandle::spawn(text, file, false, None);
+        if let Some(n) = args.steps_per_frame {
+            sim.send(SimCommand::StepsPerFrame(n));
+        }
+        let f0 = sim
+            .wait_for(std::time::Duration::from_secs(600), |_| true)
+            .ok_or_else(|| anyhow::anyhow!("the simulation thread published nothing"))?;
+        let s0 = f0.snapshot.step;
+        sim.send(SimCommand::Run);
+        let t0 = Instant::now();
+        let mut last = f0;
+        while t0.elapsed().as_secs_f64() < secs {
+            if let Some(f) = sim.take() {
+                last = f;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        let el = t0.elapsed().as_secs_f64();
+        let steps = last.snapshot.step - s0;
+        println!(
+            "headless: {steps} steps in {el:.2} s = {:.1} steps/s ({} grains, {} thread(s))",
+            steps as f64 / el,
+            last.snapshot.n_free,
+            rayon::current_num_threads()
+        );
+        return Ok(());
+    }
+    if !display_available() {
+        bail!("no display: DISPLAY and WAYLAND_DISPLAY are unset");
+    }
+    let options = eframe::NativeOptions {
+        renderer: eframe::Renderer::Wgpu,
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1280.0, 800.0])
+            .with_title("fivefold explorer"),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "fivefold explorer",
+        options,
+        Box::new(move |cc| {
+            let ctx = cc.egui_ctx.clone();
+            let notify: Box<dyn Fn() + Send> = Box::new(move || ctx.request_repaint());
+            let app = ExplorerApp::new(text, file, &args, Some(notify));
+            Ok(Box::new(app))
+        }),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// The GPU side of the 3-D view.
+struct GpuView {
+    scene: SceneRenderer,
+    view: wgpu::TextureView,
+    id: egui::TextureId,
+    size: (u32, u32),
+}
+
+const TEXTURE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("fivefold explorer view"),
+            size: wgpu::Extent3d {
+                width: size.0,
+                height: size.1,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: TEXTURE_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        })
+        .create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+struct Bench {
+    seconds: f64,
+    start: Option<(Instant, u64)>,
+    frames: u64,
+}
+
+/// The explorer window's state.
+pub struct ExplorerApp {
+    sim: SimHandle,
+    /// Newest frame from the simulation thread.
+    pub frame: Option<Arc<SimFrame>>,
+    pub opts: ViewOptions,
+    /// Slab settings kept while the slab is off.
+    pub slab_on: bool,
+    pub slab: Slab,
+    pub auto_range: bool,
+    pub manual_range: (f32, f32),
+    view: Option<(u64, ViewOptions, ViewData)>,
+    pub camera: Camera,
+    /// Follow the cell (default camera) until the user moves the camera.
+    pub auto_camera: bool,
+    gpu: Option<GpuView>,
+    rendered: Option<(u64, ViewOptions, Camera, (u32, u32))>,
+    /// Picked sphere (index into the snapshot).
+    pub picked: Option<usize>,
+    picked_fields: Option<(u64, GrainFields)>,
+    vy_profile: (u64, Vec<[f64; 2]>),
+    pub status: String,
+    scene_path: String,
+    params: Vec<(Param, f64)>,
+    steps_per_frame: u32,
+    view_size: Vec2,
+    fps: (Instant, u64, f64),
+    bench: Option<Bench>,
+    screenshot_renderer: Option<crate::render::Renderer>,
+}
+
+impl ExplorerApp {
+    pub fn new(
+        scene_text: String,
+        file: String,
+        args: &GuiArgs,
+        notify: Option<Box<dyn Fn() + Send>>,
+    ) -> ExplorerApp {
+        let sim = SimHandle::spawn(scene_text, file, !args.paused, notify);
+        let spf = args.steps_per_frame.unwrap_or(20).max(1);
+        sim.send(SimCommand::StepsPerFrame(spf));
+        ExplorerApp {
+            sim,
+            frame: None,
+            opts: ViewOptions {
+                show_strong: true,
+                ..ViewOptions::default()
+            },
+            slab_on: false,
+            slab: Slab {
+                axis: 0,
+                center: 0.05,
+                thickness: 0.02,
+            },
+            auto_range: true,
+            manual_range: (0.0, 1.0),
+            view: None,
+            camera: Camera::default(),
+            auto_camera: true,
+            gpu: None,
+            rendered: None,
+            picked: None,
+            picked_fields: None,
+            vy_profile: (u64::MAX, vec![]),
+            status: String::new(),
+            scene_path: String::new(),
+            params: vec![],
+            steps_per_frame: spf,
+            view_size: Vec2::new(1280.0, 720.0),
+            fps: (Instant::now(), 0, 0.0),
+            bench: args.bench_seconds.map(|seconds| Bench {
+                seconds,
+                start: None,
+                frames: 0,
+            }),
+            screenshot_renderer: None,
+        }
+    }
+
+    pub fn send(&self, c: SimCommand) {
+        self.sim.send(c);
+    }
+
+    /// Takes the newest simulation frame (if any); returns whether there was one.
+    pub fn poll(&mut self) -> bool {
+        match self.sim.take() {
+            Some(f) => {
+                if self.params.is_empty() {
+                    self.params = Param::ALL.iter().map(|p| (*p, p.get(&f.scene))).collect();
+                }
+                self.frame = Some(f);
+                true
+            }
+            None => false,
+        }
+    }
+
+    pub fn snapshot(&self) -> Option<&Arc<Snapshot>> {
+        self.frame.as_ref().map(|f| &f.snapshot)
+    }
+
+    /// The view options in effect (slab and range from their controls).
+    pub fn effective_options(&self) -> ViewOptions {
+        ViewOptions {
+            slab: self.slab_on.then_some(self.slab),
+            range: (!self.auto_range).then_some(self.manual_range),
+            ..self.opts
+        }
+    }
+
+    /// The view of the current snapshot (rebuilt when the snapshot or the options change).
+    pub fn current_view(&mut self) -> Option<&ViewData> {
+        let s = self.frame.as_ref()?.snapshot.clone();
+        let opts = self.effective_options();
+        let stale = match &self.view {
+            Some((step, o, _)) => *step != s.step || *o != opts,
+            None => true,
+        };
+        if stale {
+            let v = build_view(&s, &opts);
+            if self.auto_camera {
+                self.camera = v.default_camera();
+            }
+            if self.auto_range {
+                self.manual_range = v.range;
+            }
+            self.view = Some((s.step, opts, v));
+        }
+        self.view.as_ref().map(|v| &v.2)
+    }
+
+    /// Picks the sphere under normalised device coordinates of the 3-D view.
+    pub fn pick_at(&mut self, ndc: (f32, f32), aspect: f32) -> Option<usize> {
+        let s = self.frame.as_ref()?.snapshot.clone();
+        let (o, d) = camera_ray(&self.camera, aspect, ndc.0, ndc.1);
+        self.picked = pick(&s, &self.effective_options(), o, d);
+        self.picked
+    }
+
+    /// Inspector lines of the picked sphere.
+    pub fn inspector(&mut self) -> Vec<(String, String)> {
+        let (Some(i), Some(f)) = (self.picked, self.frame.clone()) else {
+            return vec![];
+        };
+        let s = &f.snapshot;
+        if i >= s.len() {
+            return vec![];
+        }
+        if i < s.n_free && self.picked_fields.as_ref().is_none_or(|(st, _)| *st != s.step) {
+            if let Ok(g) = grain_fields(s, &FieldOptions::default()) {
+                self.picked_fields = Some((s.step, g));
+            }
+        }
+        let fields = self
+            .picked_fields
+            .as_ref()
+            .filter(|(st, _)| *st == s.step)
+            .map(|(_, g)| g);
+        inspector_lines(s, i, fields)
+    }
+
+    fn vy_profile(&mut self) -> &[[f64; 2]] {
+        if let Some(f) = &self.frame
+            && self.vy_profile.0 != f.snapshot.step
+        {
+            self.vy_profile = (f.snapshot.step, vy_profile(&f.snapshot));
+        }
+        &self.vy_profile.1
+    }
+
+    /// Renders the current view headless (own device) with its colour bar.
+    pub fn render_rgba(&mut self, width: u32, height: u32) -> Result<image::RgbaImage> {
+        if self.screenshot_renderer.is_none() {
+            self.screenshot_renderer = Some(crate::render::Renderer::new_headless()?);
+        }
+        let opts = self.effective_options();
+        let camera = self.camera;
+        let Some(view) = self.current_view().cloned() else {
+            bail!("no snapshot yet");
+        };
+        let frame = view.frame(&opts, camera);
+        let r = self.screenshot_renderer.as_mut().expect("created above");
+        Ok(r.render_rgba(&frame, width, height)?)
+    }
+
+    fn save_screenshot(&mut self) -> Result<PathBuf> {
+        let step = self.snapshot().map_or(0, |s| s.step);
+        let w = (self.view_size.x as u32).clamp(320, 4096);
+        let h = (self.view_size.y as u32).clamp(240, 4096);
+        let img = self.render_rgba(w, h)?;
+        let dir = PathBuf::from("screenshots");
+        std::fs::create_dir_all(&dir)?;
+        let path = dir.join(format!(
+            "fivefold_{}_step_{step:010}.png",
+            self.opts.color_by.key()
+        ));
+        crate::render::save_png_atomic(&img, &path)?;
+        Ok(path)
+    }
+
+    /// The whole window: side panel (controls, inspector), bottom panel (plots), central 3-D
+    /// view. `gpu` is eframe's wgpu state (None: no picture, e.g. in tests).
+    pub fn draw(&mut self, ui: &mut egui::Ui, gpu: Option<&egui_wgpu::RenderState>) {
+        self.poll();
+        // Frame counter and benchmark.
+        self.fps.1 += 1;
+        let el = self.fps.0.elapsed().as_secs_f64();
+        if el >= 1.0 {
+            self.fps = (Instant::now(), 0, self.fps.1 as f64 / el);
+        }
+        if let Some(b) = self.bench.as_mut()
+            && let Some(f) = &self.frame
+        {
+            match b.start {
+                None if f.running && f.snapshot.step > 0 => b.start = Some((Instant::now(), f.snapshot.step)),
+                None => {}
+                Some((t0, s0)) => {
+                    b.frames += 1;
+                    let el = t0.elapsed().as_secs_f64();
+                    if el >= b.seconds {
+                        println!(
+                            "window: {} frames in {el:.2} s = {:.1} frames/s; simulation {:.1} steps/s ({} grains, view {}×{} px)",
+                            b.frames,
+                            b.frames as f64 / el,
+                            (f.snapshot.step - s0) as f64 / el,
+                            f.snapshot.n_free,
+                            self.view_size.x as u32,
+                            self.view_size.y as u32,
+                        );
+                        ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                        self.bench = None;
+                    }
+                }
+            }
+        }
+
+        egui::Panel::left("controls")
+            .default_size(300.0)
+            .show(ui, |ui| {
+                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+            });
+        egui::Panel::bottom("plots")
+            .default_size(200.0)
+            .resizable(true)
+            .show(ui, |ui| self.plots(ui));
+        egui::CentralPanel::default().show(ui, |ui| self.central(ui, gpu));
+
+        if let Some(err) = self.frame.as_ref().and_then(|f| f.error.clone()) {
+            egui::Window::new("Simulation error")
+                .default_pos([400.0, 80.0])
+                .show(ui.ctx(), |ui| {
+                    ui.colored_label(Color32::from_rgb(255, 110, 110), err);
+                    ui.label("The simulation is paused. Reset or load a scene to go on.");
+                    if ui.button("Reset").clicked() {
+                        self.send(SimCommand::Reset);
+                    }
+                });
+        }
+        if self.frame.as_ref().is_some_and(|f| f.running) || self.bench.is_some() {
+            ui.ctx().request_repaint();
+        }
+    }
+
+    fn controls(&mut self, ui: &mut egui::Ui) {
+        ui.heading("fivefold");
+        let (running, step, stage, strain, sps, name, pending) = match &self.frame {
+            Some(f) => (
+                f.running,
+                f.snapshot.step,
+                f.stage,
+                f.strain,
+                f.steps_per_s,
+                f.scene_name.clone(),
+                f.pending_reset,
+            ),
+            None => (false, 0, "starting", 0.0, 0.0, String::new(), false),
+        };
+        ui.label(format!("scene {name}: {stage}"));
+        ui.label(format!("step {step}   γ {strain:.3}"));
+        ui.label(format!(
+            "{sps:.0} steps/s   window {:.1} frames/s",
+            self.fps.2
+        ));
+        ui.horizontal(|ui| {
+            if running {
+                if ui.button("⏸ Pause").clicked() {
+                    self.send(SimCommand::Pause);
+                }
+            } else if ui.button("▶ Run").clicked() {
+                self.send(SimCommand::Run);
+            }
+            if ui.button("Step").clicked() {
+                self.send(SimCommand::Step);
+            }
+            if ui.button("Reset").clicked() {
+                self.send(SimCommand::Reset);
+            }
+        });
+        let mut spf = self.steps_per_frame;
+        if ui
+            .add(egui::Slider::new(&mut spf, 1..=500).logarithmic(true).text("steps/frame"))
+            .changed()
+        {
+            self.steps_per_frame = spf;
+            self.send(SimCommand::StepsPerFrame(spf));
+        }
+        ui.horizontal(|ui| {
+            ui.add(egui::TextEdit::singleline(&mut self.scene_path).hint_text("scene.toml").desired_width(160.0));
+            if ui.button("Load").clicked() && !self.scene_path.is_empty() {
+                self.params.clear();
+                self.send(SimCommand::Load(PathBuf::from(self.scene_path.trim())));
+            }
+        });
+
+        ui.collapsing("Parameters", |ui| {
+            let mut changed = vec![];
+            for (p, v) in self.params.iter_mut() {
+                ui.horizontal(|ui| {
+                    let speed = (v.abs() * 0.01).max(1e-4);
+                    let r = ui.add(
+                        egui::DragValue::new(v)
+                            .speed(speed)
+                            .range(0.0..=f64::MAX),
+                    );
+                    ui.label(if p.needs_reset() {
+                        format!("{} (at reset)", p.label())
+                    } else {
+                        format!("{} (live)", p.label())
+                    });
+                    if r.changed() {
+                        changed.push((*p, *v));
+                    }
+                });
+            }
+            for (p, v) in changed {
+                self.send(SimCommand::SetParam(p, v));
+            }
+            if pending {
+                ui.colored_label(Color32::YELLOW, "changes wait for a reset");
+            }
+        });
+
+        ui.separator();
+        ui.label("Colour");
+        let before = self.opts.color_by;
+        egui::ComboBox::from_id_salt("color_by")
+            .selected_text(format!("{} {}", before.name(), before.unit()))
+            .show_ui(ui, |ui| {
+                for c in ColorBy::ALL {
+                    ui.selectable_value(&mut self.opts.color_by, c, format!("{} {}", c.name(), c.unit()));
+                }
+            });
+        if self.opts.color_by != before {
+            self.auto_range = true;
+        }
+        egui::ComboBox::from_id_salt("colormap")
+            .selected_text(self.opts.colormap.name())
+            .show_ui(ui, |ui| {
+                for m in ColorMap::ALL {
+                    ui.selectable_value(&mut self.opts.colormap, m, m.name());
+                }
+            });
+        ui.checkbox(&mut self.auto_range, "automatic range (2–98 %)");
+        if !self.auto_range {
+            let (mut lo, mut hi) = self.manual_range;
+            let sp = ((hi - lo).abs() * 0.005).max(1e-9);
+            ui.horizontal(|ui| {
+                ui.add(egui::DragValue::new(&mut lo).speed(sp).prefix("lo "));
+                ui.add(egui::DragValue::new(&mut hi).speed(sp).prefix("hi "));
+            });
+            if hi > lo {
+                self.manual_range = (lo, hi);
+            }
+        }
+
+        ui.separator();
+        ui.label("Force network");
+        ui.checkbox(&mut self.opts.show_strong, "strong (F_n > threshold)");
+        ui.checkbox(&mut self.opts.show_weak, "weak");
+        ui.add(egui::Slider::new(&mut self.opts.force_threshold, 0.1..=5.0).text("threshold × ⟨F_n⟩"));
+        ui.add(egui::Slider::new(&mut self.opts.force_width_scale, 0.1..=4.0).text("width"));
+        if let Some((_, _, v)) = &self.view {
+            ui.label(format!(
+                "⟨F_n⟩ {:.3e} N: {} strong, {} weak",
+                v.mean_force, v.strong, v.weak
+            ));
+        }
+        ui.checkbox(&mut self.opts.show_walls, "plates");
+        ui.checkbox(&mut self.opts.show_box, "box");
+
+        ui.separator();
+        ui.checkbox(&mut self.slab_on, "slab");
+        if self.slab_on {
+            let (lo, hi) = self
+                .view
+                .as_ref()
+                .map(|(_, _, v)| (v.box_lo, v.box_hi))
+                .unwrap_or(([0.0; 3], [0.1; 3]));
+            ui.horizontal(|ui| {
+                for (k, n) in ["x", "y", "z"].iter().enumerate() {
+                    ui.selectable_value(&mut self.slab.axis, k, *n);
+                }
+            });
+            let a = self.slab.axis.min(2);
+            ui.add(egui::Slider::new(&mut self.slab.center, lo[a]..=hi[a]).text("centre (m)"));
+            ui.add(
+                egui::Slider::new(&mut self.slab.thickness, 0.001..=(hi[a] - lo[a]).max(0.002))
+                    .text("thickness (m)"),
+            );
+        }
+        ui.horizontal(|ui| {
+            if ui.button("Reset view").clicked() {
+                self.auto_camera = true;
+                self.view = None;
+            }
+            if ui.button("Save PNG").clicked() {
+                self.status = match self.save_screenshot() {
+                    Ok(p) => format!("saved {}", p.display()),
+                    Err(e) => format!("screenshot failed: {e:#}"),
+                };
+            }
+        });
+        if !self.status.is_empty() {
+            ui.label(&self.status);
+        }
+        if let Some(w) = self.view.as_ref().and_then(|v| v.2.warning.clone()) {
+            ui.colored_label(Color32::YELLOW, w);
+        }
+
+        ui.separator();
+        ui.label("Inspector (click a grain)");
+        let lines = self.inspector();
+        if lines.is_empty() {
+            ui.weak("nothing picked");
+        }
+        egui::Grid::new("inspector").striped(true).show(ui, |ui| {
+            for (k, v) in lines {
+                ui.label(k);
+                ui.monospace(v);
+                ui.end_row();
+            }
+        });
+    }
+
+    fn plots(&mut self, ui: &mut egui::Ui) {
+        let Some(f) = self.frame.clone() else {
+            ui.label("waiting for the simulation…");
+            return;
+        };
+        let rows = &f.series.rows;
+        let series = |g: fn(&crate::run::SeriesRow) -> f64| -> Vec<[f64; 2]> {
+            rows.iter().map(|r| [r.time, g(r)]).collect()
+        };
+        let vy = self.vy_profile().to_vec();
+        let h = (ui.available_height() - 24.0).max(60.0);
+        let panels: Vec<(&str, &str, Vec<[f64; 2]>)> = vec![
+            ("P_w (Pa)", "t (s)", series(|r| r.p_wall)),
+            ("μ_eff", "t (s)", series(|r| r.mu_eff)),
+            ("mean LFFS", "t (s)", f.series.lffs.clone()),
+            ("E_k (J)", "t (s)", series(|r| r.kinetic)),
+            ("z (d) vs v_y (m/s)", "v_y", vy),
+            ("z (d) vs LFFS", "LFFS", f.series.lffs_profile.clone()),
+        ];
+        ui.columns(panels.len(), |cols| {
+            for (k, (title, xl, pts)) in panels.into_iter().enumerate() {
+                let ui = &mut cols[k];
+                ui.label(title);
+                let pts = if k >= 4 {
+                    // Profiles: value on x, height on y.
+                    pts.into_iter().map(|[z, v]| [v, z]).collect()
+                } else {
+                    pts
+                };
+                Plot::new(("plot", k))
+                    .height(h)
+                    .x_axis_label(xl)
+                    .show(ui, |p| p.line(Line::new(title, pts)));
+            }
+        });
+    }
+
+    fn central(&mut self, ui: &mut egui::Ui, gpu: Option<&egui_wgpu::RenderState>) {
+        let rect = ui.available_rect_before_wrap();
+        let response = ui.allocate_rect(rect, Sense::click_and_drag());
+        self.view_size = rect.size();
+        // Camera.
+        let d = response.drag_delta();
+        if response.dragged_by(egui::PointerButton::Primary) && d != Vec2::ZERO {
+            self.camera.orbit(-d.x * 0.008, d.y * 0.008);
+            self.auto_camera = false;
+        } else if (response.dragged_by(egui::PointerButton::Secondary)
+            || response.dragged_by(egui::PointerButton::Middle))
+            && d != Vec2::ZERO
+        {
+            let k = 2.0 * (0.5 * self.camera.fov_y).tan() / rect.height().max(1.0);
+            self.camera.pan(-d.x * k, d.y * k);
+            self.auto_camera = false;
+        }
+        if response.hovered() {
+            let s = ui.input(|i| i.smooth_scroll_delta.y);
+            if s != 0.0 {
+                self.camera.zoom((-s * 0.003).exp());
+                self.auto_camera = false;
+            }
+        }
+        if response.double_clicked() {
+            self.auto_camera = true;
+            self.view = None;
+        } else if response.clicked()
+            && let Some(p) = response.interact_pointer_pos()
+        {
+            let ndc = (
+                (p.x - rect.min.x) / rect.width() * 2.0 - 1.0,
+                1.0 - (p.y - rect.min.y) / rect.height() * 2.0,
+            );
+            self.pick_at(ndc, rect.width() / rect.height().max(1.0));
+        }
+        if self.current_view().is_none() {
+            ui.painter().text(
+                rect.center(),
+                egui::Align2::CENTER_CENTER,
+                "building the scene…",
+                egui::FontId::proportional(18.0),
+                Color32::GRAY,
+            );
+            return;
+        }
+        let ppp = ui.ctx().pixels_per_point();
+        let size = (
+            ((rect.width() * ppp) as u32).max(1),
+            ((rect.height() * ppp) as u32).max(1),
+        );
+        if let Some(rs) = gpu {
+            self.render_texture(rs, size);
+            if let Some(g) = &self.gpu {
+                ui.painter().image(
+                    g.id,
+                    rect,
+                    Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)),
+                    Color32::WHITE,
+                );
+            }
+        }
+        self.overlays(ui, rect);
+    }
+
+    fn render_texture(&mut self, rs: &egui_wgpu::RenderState, size: (u32, u32)) {
+        let opts = self.effective_options();
+        let step = self.snapshot().map_or(0, |s| s.step);
+        let key = (step, opts, self.camera, size);
+        if self.rendered.as_ref() == Some(&key) && self.gpu.as_ref().is_some_and(|g| g.size == size) {
+            return;
+        }
+        let device = &rs.device;
+        match &mut self.gpu {
+            None => {
+                let view = make_texture(device, size);
+                let id = rs
+                    .renderer
+                    .write()
+                    .register_native_texture(device, &view, wgpu::FilterMode::Linear);
+                self.gpu = Some(GpuView {
+                    scene: SceneRenderer::new(device, TEXTURE_FORMAT),
+                    view,
+                    id,
+                    size,
+                });
+            }
+            Some(g) if g.size != size => {
+                g.view = make_texture(device, size);
+                g.size = size;
+                rs.renderer.write().update_egui_texture_from_wgpu_texture(
+                    device,
+                    &g.view,
+                    wgpu::FilterMode::Linear,
+                    g.id,
+                );
+            }
+            Some(_) => {}
+        }
+        let camera = self.camera;
+        let Some((_, _, view)) = self.view.as_ref() else {
+            return;
+        };
+        let frame = view.frame(&opts, camera);
+        let g = self.gpu.as_mut().expect("created above");
+        let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+            label: Some("fivefold explorer frame"),
+        });
+        g.scene
+            .render(device, &rs.queue, &mut encoder, &g.view, &frame, size.0, size.1);
+        rs.queue.submit([encoder.finish()]);
+        self.rendered = Some(key);
+    }
+
+    /// Colour bar and the picked grain's outline, painted by egui over the picture.
+    fn overlays(&mut self, ui: &mut egui::Ui, rect: Rect) {
+        let Some((_, opts, view)) = self.view.as_ref() else {
+            return;
+        };
+        let painter = ui.painter_at(rect);
+        // Colour bar.
+        let bar = Rect::from_min_size(
+            Pos2::new(rect.max.x - 90.0, rect.min.y + 0.15 * rect.height()),
+            Vec2::new(18.0, 0.6 * rect.height()),
+        );
+        let n = 64;
+        for k in 0..n {
+            let t0 = k as f32 / n as f32;
+            let c = opts.colormap.sample(1.0 - (t0 as f64 + 0.5 / n as f64));
+            let y0 = bar.min.y + t0 * bar.height();
+            painter.rect_filled(
+                Rect::from_min_max(
+                    Pos2::new(bar.min.x, y0),
+                    Pos2::new(bar.max.x, y0 + bar.height() / n as f32 + 0.5),
+                ),
+                0.0,
+                Color32::from_rgb(c[0], c[1], c[2]),
+            );
+        }
+        let (lo, hi) = view.range;
+        for k in 0..=4 {
+            let t = k as f32 / 4.0;
+            let v = lo + (hi - lo) * t;
+            painter.text(
+                Pos2::new(bar.max.x + 4.0, bar.max.y - t * bar.height()),
+                egui::Align2::LEFT_CENTER,
+                format_tick(v as f64),
+                egui::FontId::proportional(12.0),
+                Color32::WHITE,
+            );
+        }
+        if let Some(l) = &view.label {
+            let title = if l.unit.is_empty() {
+                l.title.clone()
+            } else {
+                format!("{} ({})", l.title, l.unit)
+            };
+            painter.text(
+                Pos2::new(bar.center().x, bar.min.y - 10.0),
+                egui::Align2::CENTER_BOTTOM,
+                title,
+                egui::FontId::proportional(13.0),
+                Color32::WHITE,
+            );
+        }
+        // Picked grain.
+        if let (Some(i), Some(s)) = (self.picked, self.frame.as_ref().map(|f| &f.snapshot))
+            && i < s.len()
+        {
+            let aspect = rect.width() / rect.height().max(1.0);
+            let vp = self.camera.view_proj(aspect);
+            let c = s.pos[i].as_vec3();
+            let q = vp.project_point3(c);
+            let (_, up, _) = self.camera.basis();
+            let q2 = vp.project_point3(c + up * s.radius[i] as f32);
+            if q.z > 0.0 && q.z < 1.0 {
+                let to_px = |x: f32, y: f32| {
+                    Pos2::new(
+                        rect.min.x + (x + 1.0) * 0.5 * rect.width(),
+                        rect.min.y + (1.0 - y) * 0.5 * rect.height(),
+                    )
+                };
+                let p = to_px(q.x, q.y);
+                let r = (to_px(q2.x, q2.y) - p).length().max(4.0);
+                painter.circle_stroke(p, r + 2.0, egui::Stroke::new(2.0, Color32::WHITE));
+            }
+        }
+    }
+}
+
+impl eframe::App for ExplorerApp {
+    fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
+        let rs = frame.wgpu_render_state().cloned();
+        self.draw(ui, rs.as_ref());
+    }
+}
+
+/// v_y against height (mean diameters above the bottom plate), one-diameter bins.
+pub fn vy_profile(s: &Snapshot) -> Vec<[f64; 2]> {
+    if s.n_free == 0 {
+        return vec![];
+    }
+    let slab = FlowSlab::of(s);
+    let nb = slab.bins(1.0);
+    let mut sum = vec![0.0; nb];
+    let mut cnt = vec![0usize; nb];
+    for i in 0..s.n_free {
+        let b = slab.bin(s.pos[i].z, 1.0);
+        sum[b] += s.vel[i].y;
+        cnt[b] += 1;
+    }
+    (0..nb)
+        .filter(|&b| cnt[b] > 0)
+        .map(|b| [b as f64 + 0.5, sum[b] / cnt[b] as f64])
+        .collect()
+}
+
+fn v3(v: glam::DVec3) -> String {
+    format!("({:+.4e}, {:+.4e}, {:+.4e})", v.x, v.y, v.z)
+}
+
+/// What the inspector shows for sphere `i` (grain fields when given).
+pub fn inspector_lines(
+    s: &Snapshot,
+    i: usize,
+    fields: Option<&GrainFields>,
+) -> Vec<(String, String)> {
+    let mut out = vec![];
+    let kind = if i < s.n_free {
+        "grain".to_string()
+    } else {
+        format!("plate sphere (plate {})", s.body[i])
+    };
+    out.push(("id".into(), format!("{} ({kind})", s.ids[i])));
+    out.push(("radius".into(), format!("{:.4e} m", s.radius[i])));
+    out.push(("position".into(), v3(s.pos[i])));
+    out.push(("velocity".into(), v3(s.vel[i])));
+    out.push(("ω".into(), v3(s.omega[i])));
+    if i < s.n_free {
+        let m = s.mass[i];
+        let inertia = 0.4 * m * s.radius[i] * s.radius[i];
+        out.push((
+            "E_k trans / rot".into(),
+            format!(
+                "{:.3e} / {:.3e} J",
+                0.5 * m * s.vel[i].length_squared(),
+                0.5 * inertia * s.omega[i].length_squared()
+            ),
+        ));
+    }
+    if let Some(g) = fields
+        && i < g.len()
+    {
+        let vi = g.voronoi[i];
+        out.push(("LFFS".into(), format!("{:.3}", g.lffs[i])));
+        out.push((
+            "Voronoi index".into(),
+            format!("<{},{},{},{}>", vi[0], vi[1], vi[2], vi[3]),
+        ));
+        out.push(("φ_local".into(), format!("{:.3}", g.phi[i])));
+        out.push(("δE_k".into(), format!("{:.3e} J", g.dek[i])));
+        out.push(("E_el".into(), format!("{:.3e} J", g.elastic[i])));
+        out.push(("shear rate".into(), format!("{:.3} 1/s", g.shear_rate[i])));
+    }
+    let contacts: Vec<_> = s
+        .contacts
+        .iter()
+        .filter(|c| c.i as usize == i || c.j as usize == i)
+        .collect();
+    out.push(("contacts".into(), contacts.len().to_string()));
+    for c in contacts {
+        let other = if c.i as usize == i { c.j } else { c.i } as usize;
+        out.push((
+            format!("  with {}", s.ids[other]),
+            format!(
+                "F_n {:.3e} N, |F| {:.3e} N, E {:.2e} J",
+                c.normal_force,
+                c.force.length(),
+                c.elastic_energy
+            ),
+        ));
+    }
+    out
+}

@@ -1,0 +1,579 @@
+//! The simulation thread: owns the [`RunState`], takes [`SimCommand`]s over a channel and
+//! publishes the newest [`SimFrame`] through a latest-wins slot, so neither the window nor the
+//! simulation ever waits on the other. A panic or an error of the simulation is caught, shown in
+//! the published frame, and the thread keeps serving commands (a reset or a new scene recovers).
+
+use crate::analysis::grain::Slab as FlowSlab;
+use crate::run::{RunState, SeriesRow};
+use crate::scene::{DEFAULT_SCENE, Scene};
+use crate::snapshot::Snapshot;
+use std::panic::AssertUnwindSafe;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// A scene parameter the window can change.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Param {
+    /// Confining pressure P, Pa (applies at once to the servo).
+    Pressure,
+    /// Shear speed v_y0 of the top plate, m/s (applies at once during shear).
+    ShearVelocity,
+    /// Friction μ (contact parameters are set up at build: needs a reset).
+    Friction,
+    /// Restitution ε (needs a reset).
+    Restitution,
+    /// Young's modulus E, Pa (needs a reset).
+    YoungsModulus,
+    /// Time step as a share of the Rayleigh time (needs a reset).
+    DtShare,
+}
+
+impl Param {
+    pub const ALL: [Param; 6] = [
+        Param::Pressure,
+        Param::ShearVelocity,
+        Param::Friction,
+        Param::Restitution,
+        Param::YoungsModulus,
+        Param::DtShare,
+    ];
+
+    pub fn label(&self) -> &'static str {
+        match self {
+            Param::Pressure => "P (Pa)",
+            Param::ShearVelocity => "v_y0 (m/s)",
+            Param::Friction => "μ",
+            Param::Restitution => "ε",
+            Param::YoungsModulus => "E (Pa)",
+            Param::DtShare => "dt / T_R",
+        }
+    }
+
+    /// Whether a change only takes effect after a reset.
+    pub fn needs_reset(&self) -> bool {
+        !matches!(self, Param::Pressure | Param::ShearVelocity)
+    }
+
+    pub fn get(&self, scene: &Scene) -> f64 {
+        match self {
+            Param::Pressure => scene.shear.as_ref().map_or(0.0, |s| s.pressure),
+            Param::ShearVelocity => scene.shear.as_ref().map_or(0.0, |s| s.velocity),
+            Param::Friction => scene.material.friction,
+            Param::Restitution => scene.material.restitution,
+            Param::YoungsModulus => scene.material.youngs_modulus,
+            Param::DtShare => scene.time.rayleigh_fraction.unwrap_or(0.1),
+        }
+    }
+
+    fn set(&self, scene: &mut Scene, v: f64) {
+        match self {
+            Param::Pressure => {
+                if let Some(s) = scene.shear.as_mut() {
+                    s.pressure = v
+                }
+            }
+            Param::ShearVelocity => {
+                if let Some(s) = scene.shear.as_mut() {
+                    s.velocity = v
+                }
+            }
+            Param::Friction => scene.material.friction = v,
+            Param::Restitution => scene.material.restitution = v,
+            Param::YoungsModulus => scene.material.youngs_modulus = v,
+            Param::DtShare => {
+                scene.time.dt = None;
+                scene.time.rayleigh_fraction = Some(v);
+            }
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum SimCommand {
+    Run,
+    Pause,
+    /// One step (pauses first).
+    Step,
+    /// Steps between published snapshots while running.
+    StepsPerFrame(u32),
+    /// Rebuild the current scene (with the parameter changes made so far).
+    Reset,
+    /// Load a scene file and rebuild.
+    Load(PathBuf),
+    SetParam(Param, f64),
+    /// Steps between tessellations for the mean-LFFS series (0: none).
+    TessEvery(u64),
+    Quit,
+}
+
+/// Time series the window plots.
+#[derive(Clone, Debug, Default)]
+pub struct Series {
+    pub rows: Vec<SeriesRow>,
+    /// (time s, mean LFFS of the flowing grains).
+    pub lffs: Vec<[f64; 2]>,
+    /// Latest LFFS profile: (height above the bottom plate in d, mean LFFS).
+    pub lffs_profile: Vec<[f64; 2]>,
+}
+
+/// What the simulation thread publishes.
+#[derive(Clone, Debug)]
+pub struct SimFrame {
+    pub snapshot: Arc<Snapshot>,
+    pub series: Arc<Series>,
+    pub running: bool,
+    /// Last error or caught panic of the simulation (it is paused then).
+    pub error: Option<String>,
+    /// "compaction", "shear", "free" or "finished".
+    pub stage: &'static str,
+    pub strain: f64,
+    /// Simulation speed over the last second of running, steps/s.
+    pub steps_per_s: f64,
+    pub steps_per_frame: u32,
+    pub scene_name: String,
+    /// The scene as it will be built at the next reset (parameters included).
+    pub scene: Arc<Scene>,
+    /// Parameters changed since the last build that need a reset.
+    pub pending_reset: bool,
+}
+
+/// Latest-wins slot: the writer replaces, the reader takes the newest (or nothing new).
+pub struct Latest<T>(Arc<Mutex<Option<Arc<T>>>>);
+
+impl<T> Clone for Latest<T> {
+    fn clone(&self) -> Self {
+        Latest(self.0.clone())
+    }
+}
+
+impl<T> Default for Latest<T> {
+    fn default() -> Self {
+        Latest(Arc::new(Mutex::new(None)))
+    }
+}
+
+impl<T> Latest<T> {
+    pub fn put(&self, v: Arc<T>) {
+        *self.0.lock().unwrap_or_else(|e| e.into_inner()) = Some(v);
+    }
+    pub fn take(&self) -> Option<Arc<T>> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).take()
+    }
+}
+
+/// The window's side of the simulation thread.
+pub struct SimHandle {
+    tx: Sender<SimCommand>,
+    latest: Latest<SimFrame>,
+    thread: Option<std::thread::JoinHandle<()>>,
+    alive: Arc<AtomicBool>,
+}
+
+impl SimHandle {
+    /// Starts the thread on `scene` (text and file name for the run state); `notify` is called
+    /// after each publication (e.g. to request a repaint).
+    pub fn spawn(
+        scene_text: String,
+        file: String,
+        running: bool,
+        notify: Option<Box<dyn Fn() + Send>>,
+    ) -> SimHandle {
+        let (tx, rx) = channel();
+        let latest = Latest::default();
+        let alive = Arc::new(AtomicBool::new(true));
+        let (l2, a2) = (latest.clone(), alive.clone());
+        let thread = std::thread::Builder::new()
+            .name("fivefold-sim".into())
+            .spawn(move || {
+                let mut sim = Sim::new(scene_text, file, running, l2, notify);
+                sim.serve(rx);
+                a2.store(false, Ordering::SeqCst);
+            })
+            .expect("spawning the simulation thread");
+        SimHandle {
+            tx,
+            latest,
+            thread: Some(thread),
+            alive,
+        }
+    }
+
+    pub fn send(&self, c: SimCommand) {
+        let _ = self.tx.send(c);
+    }
+
+    /// The newest frame since the last call, if any.
+    pub fn take(&self) -> Option<Arc<SimFrame>> {
+        self.latest.take()
+    }
+
+    pub fn is_alive(&self) -> bool {
+        self.alive.load(Ordering::SeqCst)
+    }
+
+    /// Waits (up to `timeout`) for a frame satisfying `pred`; for tests and benchmarks.
+    pub fn wait_for(
+        &self,
+        timeout: Duration,
+        mut pred: impl FnMut(&SimFrame) -> bool,
+    ) -> Option<Arc<SimFrame>> {
+        let t0 = Instant::now();
+        while t0.elapsed() < timeout {
+            if let Some(f) = self.take()
+                && pred(&f)
+            {
+                return Some(f);
+            }
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        None
+    }
+}
+
+impl Drop for SimHandle {
+    fn drop(&mut self) {
+        let _ = self.tx.send(SimCommand::Quit);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+struct Sim {
+    scene: Scene,
+    scene_text: String,
+    file: String,
+    state: Option<RunState>,
+    running: bool,
+    error: Option<String>,
+    steps_per_frame: u32,
+    tess_every: u64,
+    series: Series,
+    pending_reset: bool,
+    latest: Latest<SimFrame>,
+    notify: Option<Box<dyn Fn() + Send>>,
+    rate_window: (Instant, u64),
+    steps_per_s: f64,
+    last_publish: Instant,
+}
+
+fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic".into()
+    }
+}
+
+impl Sim {
+    fn new(
+        scene_text: String,
+        file: String,
+        running: bool,
+        latest: Latest<SimFrame>,
+        notify: Option<Box<dyn Fn() + Send>>,
+    ) -> Sim {
+        let (scene, error) = match Scene::parse(&scene_text, &file) {
+            Ok(s) => (s, None),
+            Err(e) => (
+                Scene::parse(DEFAULT_SCENE, "default.toml (embedded)").expect("default scene"),
+                Some(format!("{e}; showing the default scene")),
+            ),
+        };
+        let mut sim = Sim {
+            scene,
+            scene_text,
+            file,
+            state: None,
+            running,
+            error,
+            steps_per_frame: 20,
+            tess_every: 1000,
+            series: Series::default(),
+            pending_reset: false,
+            latest,
+            notify,
+            rate_window: (Instant::now(), 0),
+            steps_per_s: 0.0,
+            last_publish: Instant::now(),
+        };
+        sim.rebuild();
+        sim
+    }
+
+    fn rebuild(&mut self) {
+        self.series = Series::default();
+        self.pending_reset = false;
+        let scene = self.scene.clone();
+        let (file, text) = (self.file.clone(), self.scene_text.clone());
+        match std::panic::catch_unwind(|| crate::run::start(&scene, &file, &text)) {
+            Ok(Ok((s, _))) => {
+                self.series.rows.push(s.row());
+                self.state = Some(s);
+                if self.error.as_deref().is_some_and(|e| !e.contains("default scene")) {
+                    self.error = None;
+                }
+            }
+            Ok(Err(e)) => {
+                self.error = Some(e.to_string());
+                self.running = false;
+            }
+            Err(p) => {
+                self.error = Some(format!("panic while building the scene: {}", panic_text(&*p)));
+                self.running = false;
+            }
+        }
+        self.tessellate();
+        self.publish(true);
+    }
+
+    fn handle(&mut self, c: SimCommand) -> bool {
+        match c {
+            SimCommand::Run => {
+                if self.state.as_ref().is_some_and(|s| !s.finished) && self.error.is_none() {
+                    self.running = true;
+                    self.rate_window = (Instant::now(), self.step());
+                }
+            }
+            SimCommand::Pause => self.running = false,
+            SimCommand::Step => {
+                self.running = false;
+                self.advance(1);
+            }
+            SimCommand::StepsPerFrame(n) => self.steps_per_frame = n.max(1),
+            SimCommand::Reset => {
+                self.error = None;
+                self.rebuild();
+            }
+            SimCommand::Load(path) => match std::fs::read_to_string(&path)
+                .map_err(|e| format!("{}: {e}", path.display()))
+                .and_then(|t| {
+                    let f = path.display().to_string();
+                    Scene::parse(&t, &f).map(|s| (s, t, f)).map_err(|e| e.to_string())
+                }) {
+                Ok((s, t, f)) => {
+                    self.scene = s;
+                    self.scene_text = t;
+                    self.file = f;
+                    self.error = None;
+                    self.rebuild();
+                }
+                Err(e) => self.error = Some(e),
+            },
+            SimCommand::SetParam(p, v) => {
+                p.set(&mut self.scene, v);
+                self.scene_text = toml::to_string(&self.scene).unwrap_or_default();
+                if p.needs_reset() {
+                    self.pending_reset = true;
+                } else if let Some(st) = self.state.as_mut() {
+                    apply_live(st, p, v);
+                }
+            }
+            SimCommand::TessEvery(n) => self.tess_every = n,
+            SimCommand::Quit => return false,
+        }
+        self.publish(true);
+        true
+    }
+
+    fn step(&self) -> u64 {
+        self.state.as_ref().map_or(0, |s| s.world.step)
+    }
+
+    /// Advances `n` steps, catching errors and panics.
+    fn advance(&mut self, n: u32) {
+        let Some(state) = self.state.as_mut() else {
+            return;
+        };
+        let tess_every = self.tess_every;
+        let mut rows = Vec::new();
+        let mut want_tess = false;
+        let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            for _ in 0..n {
+                let going = state.advance()?;
+                let step = state.world.step;
+                if step.is_multiple_of(50) {
+                    rows.push(state.row());
+                }
+                if tess_every > 0 && step.is_multiple_of(tess_every) {
+                    want_tess = true;
+                }
+                if !going {
+                    break;
+                }
+            }
+            Ok::<(), crate::run::RunError>(())
+        }));
+        let finished = state.finished;
+        self.series.rows.extend(rows);
+        match result {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => {
+                self.error = Some(format!("step {}: {e}", self.step()));
+                self.running = false;
+            }
+            Err(p) => {
+                self.error = Some(format!(
+                    "the simulation panicked at step {}: {}",
+                    self.step(),
+                    panic_text(&*p)
+                ));
+                self.running = false;
+                // The state may be half-updated: keep it for inspection, but do not run on.
+                if let Some(s) = self.state.as_mut() {
+                    s.finished = true;
+                }
+            }
+        }
+        if finished {
+            self.running = false;
+        }
+        if want_tess {
+            self.tessellate();
+        }
+    }
+
+    /// Mean LFFS and its profile (skipped silently when the tessellation fails).
+    fn tessellate(&mut self) {
+        let Some(state) = self.state.as_ref() else {
+            return;
+        };
+        if self.tess_every == 0 {
+            return;
+        }
+        let s = state.snapshot();
+        let Ok(Ok(v)) = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            crate::render::view::grain_values(&s, crate::render::view::ColorBy::Lffs)
+        })) else {
+            return;
+        };
+        let finite: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        if finite.is_empty() {
+            return;
+        }
+        self.series
+            .lffs
+            .push([s.time, finite.iter().sum::<f64>() / finite.len() as f64]);
+        let slab = FlowSlab::of(&s);
+        let nb = slab.bins(1.0);
+        let mut sum = vec![0.0; nb];
+        let mut cnt = vec![0usize; nb];
+        for (i, x) in v.iter().enumerate() {
+            if x.is_finite() {
+                let b = slab.bin(s.pos[i].z, 1.0);
+                sum[b] += x;
+                cnt[b] += 1;
+            }
+        }
+        self.series.lffs_profile = (0..nb)
+            .filter(|&b| cnt[b] > 0)
+            .map(|b| [b as f64 + 0.5, sum[b] / cnt[b] as f64])
+            .collect();
+    }
+
+    fn publish(&mut self, force: bool) {
+        if !force && self.last_publish.elapsed() < Duration::from_millis(15) {
+            return;
+        }
+        let Some(state) = self.state.as_ref() else {
+            // Nothing built: publish an empty snapshot so the window can show the error.
+            return;
+        };
+        self.last_publish = Instant::now();
+        let stage = if state.finished {
+            "finished"
+        } else {
+            match state.stages.get(state.stage) {
+                Some(crate::scene::Stage::Compaction { .. }) => "compaction",
+                Some(crate::scene::Stage::Shear { .. }) => "shear",
+                _ => "free",
+            }
+        };
+        let f = SimFrame {
+            snapshot: Arc::new(state.snapshot()),
+            series: Arc::new(self.series.clone()),
+            running: self.running,
+            error: self.error.clone(),
+            stage,
+            strain: state.strain(),
+            steps_per_s: self.steps_per_s,
+            steps_per_frame: self.steps_per_frame,
+            scene_name: self.scene.name.clone(),
+            scene: Arc::new(self.scene.clone()),
+            pending_reset: self.pending_reset,
+        };
+        self.latest.put(Arc::new(f));
+        if let Some(n) = &self.notify {
+            n();
+        }
+    }
+
+    fn serve(&mut self, rx: Receiver<SimCommand>) {
+        loop {
+            // Commands first; block only while paused.
+            let next = if self.running {
+                match rx.try_recv() {
+                    Ok(c) => Some(c),
+                    Err(std::sync::mpsc::TryRecvError::Empty) => None,
+                    Err(std::sync::mpsc::TryRecvError::Disconnected) => return,
+                }
+            } else {
+                match rx.recv_timeout(Duration::from_millis(200)) {
+                    Ok(c) => Some(c),
+                    Err(RecvTimeoutError::Timeout) => None,
+                    Err(RecvTimeoutError::Disconnected) => return,
+                }
+            };
+            if let Some(c) = next {
+                if !self.handle(c) {
+                    return;
+                }
+                continue;
+            }
+            if self.running {
+                self.advance(self.steps_per_frame);
+                let (t0, s0) = self.rate_window;
+                let el = t0.elapsed().as_secs_f64();
+                if el >= 1.0 {
+                    self.steps_per_s = (self.step().saturating_sub(s0)) as f64 / el;
+                    self.rate_window = (Instant::now(), self.step());
+                }
+                let stopped = !self.running;
+                self.publish(stopped);
+            }
+        }
+    }
+}
+
+/// Applies a live parameter to the running state.
+fn apply_live(st: &mut RunState, p: Param, v: f64) {
+    match p {
+        Param::Pressure => {
+            for plate in st.world.plates.iter_mut() {
+                if let Some(s) = plate.servo.as_mut() {
+                    s.pressure = v;
+                }
+            }
+        }
+        Param::ShearVelocity => {
+            let in_shear = matches!(
+                st.stages.get(st.stage),
+                Some(crate::scene::Stage::Shear { .. })
+            );
+            for stage in st.stages.iter_mut() {
+                if let crate::scene::Stage::Shear { velocity, .. } = stage {
+                    *velocity = v;
+                }
+            }
+            if in_shear && let Some(k) = st.servo_plate {
+                st.world.plates[k].velocity.y = v;
+            }
+        }
+        _ => {}
+    }
+}

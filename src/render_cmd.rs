@@ -1,0 +1,248 @@
+//! `fivefold render`: PNG frames of a simulated scene or of a LAMMPS dump.
+
+use crate::render::view::{ColorBy, ViewOptions, build_view, parse_slab};
+use crate::render::{ColorMap, Renderer};
+use crate::run::RunState;
+use crate::scene::{DEFAULT_SCENE, Scene};
+use crate::snapshot::Snapshot;
+use anyhow::{Context, Result, bail};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug, Clone)]
+pub struct RenderArgs {
+    /// Scene file (TOML), `default` for the embedded default scene, or a LAMMPS text dump
+    /// (recognised by its content: it starts with `ITEM:`).
+    pub input: String,
+    /// Output folder for the PNG frames.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Scene: steps between frames.
+    #[arg(long, default_value_t = 1000)]
+    pub every: u64,
+    /// Scene: steps to simulate.
+    #[arg(long, default_value_t = 10_000)]
+    pub steps: u64,
+    /// Field the grains are coloured by.
+    #[arg(long, default_value = "lffs", value_parser = parse_color_by)]
+    pub color_by: ColorBy,
+    /// Colour map: viridis, magma, inferno, plasma, cividis, turbo, coolwarm.
+    #[arg(long, default_value = "viridis", value_parser = parse_colormap)]
+    pub colormap: ColorMap,
+    /// Colour range `lo:hi` (default: 2nd–98th percentile of each frame).
+    #[arg(long, value_parser = parse_range)]
+    pub range: Option<(f32, f32)>,
+    /// Draw the strong force network (normal force above the mean).
+    #[arg(long)]
+    pub strong: bool,
+    /// Draw the weak force network.
+    #[arg(long)]
+    pub weak: bool,
+    /// Show only grains in a slab `axis:center:thickness` (m), e.g. `x:0.05:0.02`.
+    #[arg(long, value_parser = parse_slab)]
+    pub slab: Option<crate::render::Slab>,
+    /// Image size `WxH`.
+    #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// Hide the plates' glued spheres.
+    #[arg(long)]
+    pub no_walls: bool,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+fn parse_color_by(s: &str) -> Result<ColorBy, String> {
+    ColorBy::from_key(s).ok_or_else(|| {
+        let keys: Vec<&str> = ColorBy::ALL.iter().map(|c| c.key()).collect();
+        format!("unknown field `{s}`; one of: {}", keys.join(", "))
+    })
+}
+
+fn parse_colormap(s: &str) -> Result<ColorMap, String> {
+    ColorMap::from_name(s).ok_or_else(|| {
+        let keys: Vec<&str> = ColorMap::ALL.iter().map(|c| c.name()).collect();
+        format!("unknown colour map `{s}`; one of: {}", keys.join(", "))
+    })
+}
+
+fn parse_range(s: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("range `{s}`: expected lo:hi"))?;
+    let p = |x: &str| {
+        x.trim()
+            .parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("range `{s}`: `{x}` is not a number"))
+    };
+    let (lo, hi) = (p(a)?, p(b)?);
+    if hi <= lo {
+        return Err(format!("range `{s}`: hi must be above lo"));
+    }
+    Ok((lo, hi))
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s
+        .to_ascii_lowercase()
+        .split_once('x')
+        .map(|(a, b)| (a.trim().parse::<u32>(), b.trim().parse::<u32>()))
+        .ok_or_else(|| format!("size `{s}`: expected WxH, e.g. 1280x720"))?;
+    match (w, h) {
+        (Ok(w), Ok(h)) if (16..=8192).contains(&w) && (16..=8192).contains(&h) => Ok((w, h)),
+        _ => Err(format!(
+            "size `{s}`: expected WxH with 16 ≤ W, H ≤ 8192, e.g. 1280x720"
+        )),
+    }
+}
+
+impl RenderArgs {
+    pub fn view_options(&self) -> ViewOptions {
+        ViewOptions {
+            color_by: self.color_by,
+            colormap: self.colormap,
+            range: self.range,
+            show_strong: self.strong,
+            show_weak: self.weak,
+            slab: self.slab,
+            show_walls: !self.no_walls,
+            ..ViewOptions::default()
+        }
+    }
+}
+
+/// Renders one snapshot to `path`; returns the render wall time in seconds (GPU + readback +
+/// PNG encoding excluded: only `render_rgba`).
+pub fn render_snapshot(
+    renderer: &mut Renderer,
+    s: &Snapshot,
+    opts: &ViewOptions,
+    size: (u32, u32),
+    path: &Path,
+) -> Result<f64> {
+    let view = build_view(s, opts);
+    if let Some(w) = &view.warning {
+        eprintln!("warning: step {}: {w}", s.step);
+    }
+    let frame = view.frame(opts, view.default_camera());
+    let t0 = std::time::Instant::now();
+    let img = renderer.render_rgba(&frame, size.0, size.1)?;
+    let dt = t0.elapsed().as_secs_f64();
+    crate::render::save_png_atomic(&img, path)?;
+    Ok(dt)
+}
+
+fn bar(len: u64, quiet: bool, what: &str) -> Option<indicatif::ProgressBar> {
+    if quiet {
+        return None;
+    }
+    let b = indicatif::ProgressBar::new(len);
+    b.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{what:>8} [{{bar:36}}] {{pos}}/{{len}}  {{per_sec}}  ETA {{eta}}  {{msg}}"
+        ))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    Some(b)
+}
+
+/// Whether the file is a LAMMPS text dump (starts with `ITEM:`).
+pub fn is_dump(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 64];
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let n = f.read(&mut head).unwrap_or(0);
+    String::from_utf8_lossy(&head[..n])
+        .trim_start()
+        .starts_with("ITEM:")
+}
+
+pub fn cmd_render(a: &RenderArgs) -> Result<()> {
+    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let opts = a.view_options();
+    let mut renderer = Renderer::new_headless()?;
+    eprintln!("renderer: {}", renderer.adapter_info());
+    let mut times = Vec::new();
+    let path = PathBuf::from(&a.input);
+    if a.input != "default" && is_dump(&path) {
+        let frames = crate::io::dump::read_dump(&path)?;
+        if frames.is_empty() {
+            bail!("{}: no frames", path.display());
+        }
+        let material = Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?.material();
+        let b = bar(frames.len() as u64, a.quiet, "frames");
+        for (k, f) in frames.iter().enumerate() {
+            let s = crate::analysis::snapshot_from_dump(f, &material);
+            let out = a.out.join(format!("frame_{k:05}_step_{:010}.png", s.step));
+            times.push(render_snapshot(&mut renderer, &s, &opts, a.size, &out)?);
+            if let Some(b) = &b {
+                b.inc(1);
+            }
+        }
+        if let Some(b) = b {
+            b.finish();
+        }
+    } else {
+        if a.every == 0 {
+            bail!("--every must be at least 1");
+        }
+        let (scene, file, text) = if a.input == "default" {
+            (
+                Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?,
+                "default.toml (embedded)".to_string(),
+                DEFAULT_SCENE.to_string(),
+            )
+        } else {
+            let text = std::fs::read_to_string(&path)
+                .with_context(|| format!("{}: cannot read", path.display()))?;
+            (Scene::parse(&text, &a.input)?, a.input.clone(), text)
+        };
+        let (mut state, _) = crate::run::start(&scene, &file, &text)?;
+        let b = bar(a.steps, a.quiet, "steps");
+        let mut write = |state: &RunState, times: &mut Vec<f64>| -> Result<()> {
+            let s = state.snapshot();
+            let out = a.out.join(format!("frame_{:010}.png", s.step));
+            times.push(render_snapshot(&mut renderer, &s, &opts, a.size, &out)?);
+            Ok(())
+        };
+        write(&state, &mut times)?;
+        for k in 1..=a.steps {
+            let going = state
+                .advance()
+                .with_context(|| format!("step {}", state.world.step))?;
+            if let Some(b) = &b {
+                b.set_position(k);
+                if k % 100 == 0 {
+                    let r = state.row();
+                    b.set_message(format!("P_w {:.3e} Pa  γ {:.3}", r.p_wall, r.strain));
+                }
+            }
+            if k % a.every == 0 || !going {
+                write(&state, &mut times)?;
+            }
+            if !going {
+                break;
+            }
+        }
+        if let Some(b) = b {
+            b.finish();
+        }
+    }
+    if !times.is_empty() {
+        let mean = times.iter().sum::<f64>() / times.len() as f64;
+        eprintln!(
+            "{} frame(s) in {}; render time per frame (render + readback, {}×{}): mean {:.1} ms, min {:.1} ms",
+            times.len(),
+            a.out.display(),
+            a.size.0,
+            a.size.1,
+            1e3 * mean,
+            1e3 * times.iter().cloned().fold(f64::INFINITY, f64::min)
+        );
+    }
+    Ok(())
+}
