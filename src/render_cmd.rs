@@ -43,12 +43,22 @@ pub struct RenderArgs {
     /// Image size `WxH`.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
+    /// Drawn sphere radius / true radius (e.g. 0.6 to see the force network inside).
+    #[arg(long, default_value_t = 1.0)]
+    pub sphere_scale: f32,
     /// Hide the plates' glued spheres.
     #[arg(long)]
     pub no_walls: bool,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+}
+
+fn check_scale(a: &RenderArgs) -> Result<()> {
+    if !(a.sphere_scale > 0.0 && a.sphere_scale <= 1.0) {
+        bail!("--sphere-scale must be in (0, 1], got {}", a.sphere_scale);
+    }
+    Ok(())
 }
 
 fn parse_color_by(s: &str) -> Result<ColorBy, String> {
@@ -107,6 +117,7 @@ impl RenderArgs {
             show_weak: self.weak,
             slab: self.slab,
             show_walls: !self.no_walls,
+            sphere_scale: self.sphere_scale,
             ..ViewOptions::default()
         }
     }
@@ -162,6 +173,7 @@ pub fn is_dump(path: &Path) -> bool {
 }
 
 pub fn cmd_render(a: &RenderArgs) -> Result<()> {
+    check_scale(a)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
     let opts = a.view_options();
     let mut renderer = Renderer::new_headless()?;

@@ -533,6 +533,7 @@ impl ExplorerApp {
                 v.mean_force, v.strong, v.weak
             ));
         }
+        ui.add(egui::Slider::new(&mut self.opts.sphere_scale, 0.2..=1.0).text("sphere size"));
         ui.checkbox(&mut self.opts.show_walls, "plates");
         ui.checkbox(&mut self.opts.show_box, "box");
 

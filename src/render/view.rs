@@ -106,6 +106,8 @@ pub struct ViewOptions {
     /// Draw the plates' glued spheres (grey).
     pub show_walls: bool,
     pub show_box: bool,
+    /// Drawn sphere radius / true radius (below 1 opens the packing so the network shows).
+    pub sphere_scale: f32,
 }
 
 impl Default for ViewOptions {
@@ -121,6 +123,7 @@ impl Default for ViewOptions {
             slab: None,
             show_walls: true,
             show_box: true,
+            sphere_scale: 1.0,
         }
     }
 }
@@ -283,10 +286,15 @@ pub fn build_view(s: &Snapshot, opts: &ViewOptions) -> ViewData {
         unit: opts.color_by.unit().into(),
     });
     out.spheres.reserve(s.len());
+    let scale = if opts.sphere_scale > 0.0 && opts.sphere_scale.is_finite() {
+        opts.sphere_scale
+    } else {
+        1.0
+    };
     for i in 0..n {
         out.spheres.push(Sphere {
             center: f32x3(s.pos[i]),
-            radius: s.radius[i] as f32,
+            radius: scale * s.radius[i] as f32,
             value: values[i] as f32,
         });
     }
@@ -294,7 +302,7 @@ pub fn build_view(s: &Snapshot, opts: &ViewOptions) -> ViewData {
         for i in n..s.len() {
             out.spheres.push(Sphere {
                 center: f32x3(s.pos[i]),
-                radius: s.radius[i] as f32,
+                radius: scale * s.radius[i] as f32,
                 value: f32::NAN,
             });
         }
@@ -393,9 +401,10 @@ pub fn pick(s: &Snapshot, opts: &ViewOptions, origin: Vec3, dir: Vec3) -> Option
         if opts.slab.is_some_and(|sl| !sl.contains(f32x3(s.pos[i]))) {
             continue;
         }
+        let r = s.radius[i] * opts.sphere_scale.clamp(1e-3, 1.0) as f64;
         let oc = o - s.pos[i];
         let b = oc.dot(d);
-        let c = oc.length_squared() - s.radius[i] * s.radius[i];
+        let c = oc.length_squared() - r * r;
         let disc = b * b - c;
         if disc < 0.0 {
             continue;

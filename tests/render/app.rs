@@ -1,0 +1,138 @@
+//! Explorer logic without a window: the simulation thread's commands, and the window's state
+//! driven through `ExplorerApp::draw` on a bare egui context (no wgpu picture: `gpu = None`).
+
+use fivefold::app::sim_thread::{Param, SimCommand, SimHandle};
+use fivefold::app::{ExplorerApp, GuiArgs};
+use fivefold::render::view::ColorBy;
+use fivefold::scene::DEFAULT_SCENE;
+use std::time::Duration;
+
+const T: Duration = Duration::from_secs(120);
+
+fn paused_sim() -> SimHandle {
+    SimHandle::spawn(DEFAULT_SCENE.into(), "default.toml".into(), false, None)
+}
+
+#[test]
+fn pause_stops_the_step_counter_and_step_advances_by_one() {
+    let sim = paused_sim();
+    let f = sim.wait_for(T, |_| true).expect("first frame");
+    assert!(!f.running);
+    let s0 = f.snapshot.step;
+    sim.send(SimCommand::Step);
+    let f = sim.wait_for(T, |f| f.snapshot.step != s0).unwrap();
+    assert_eq!(f.snapshot.step, s0 + 1);
+    sim.send(SimCommand::StepsPerFrame(5));
+    sim.send(SimCommand::Run);
+    let f = sim.wait_for(T, |f| f.snapshot.step >= s0 + 20).unwrap();
+    assert!(f.running);
+    sim.send(SimCommand::Pause);
+    let f = sim.wait_for(T, |f| !f.running).unwrap();
+    let paused_at = f.snapshot.step;
+    std::thread::sleep(Duration::from_millis(300));
+    if let Some(f) = sim.take() {
+        assert_eq!(f.snapshot.step, paused_at, "stepped while paused");
+    }
+    sim.send(SimCommand::Step);
+    let f = sim.wait_for(T, |f| f.snapshot.step != paused_at).unwrap();
+    assert_eq!(f.snapshot.step, paused_at + 1);
+}
+
+#[test]
+fn parameters_reset_and_errors_keep_the_thread_alive() {
+    let sim = paused_sim();
+    sim.wait_for(T, |_| true).unwrap();
+    sim.send(SimCommand::SetParam(Param::Friction, 0.3));
+    let f = sim.wait_for(T, |f| f.pending_reset).unwrap();
+    assert_eq!(f.scene.material.friction, 0.3);
+    sim.send(SimCommand::SetParam(Param::Pressure, 2.0e4));
+    sim.send(SimCommand::Reset);
+    let f = sim
+        .wait_for(T, |f| !f.pending_reset && f.snapshot.step == 0)
+        .unwrap();
+    assert_eq!(f.snapshot.material.friction, 0.3);
+    assert_eq!(f.scene.shear.as_ref().unwrap().pressure, 2.0e4);
+    // A missing scene file is reported, the thread lives on and the old scene stays.
+    sim.send(SimCommand::Load("/nonexistent/scene.toml".into()));
+    let f = sim.wait_for(T, |f| f.error.is_some()).unwrap();
+    assert!(f.error.as_ref().unwrap().contains("nonexistent"));
+    assert!(sim.is_alive());
+    sim.send(SimCommand::Step);
+    let f = sim.wait_for(T, |f| f.snapshot.step == 1).unwrap();
+    assert_eq!(f.scene_name, "default");
+}
+
+fn run_frame(ctx: &egui::Context, app: &mut ExplorerApp) {
+    let input = egui::RawInput {
+        screen_rect: Some(egui::Rect::from_min_size(
+            egui::Pos2::ZERO,
+            egui::vec2(1280.0, 800.0),
+        )),
+        ..Default::default()
+    };
+    let _ = ctx.run_ui(input, |ui| app.draw(ui, None));
+}
+
+fn paused_app() -> (egui::Context, ExplorerApp) {
+    let args = GuiArgs {
+        paused: true,
+        ..GuiArgs::default()
+    };
+    let mut app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
+    let ctx = egui::Context::default();
+    let t0 = std::time::Instant::now();
+    while app.frame.is_none() && t0.elapsed() < T {
+        run_frame(&ctx, &mut app);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(app.frame.is_some(), "no frame from the simulation thread");
+    (ctx, app)
+}
+
+#[test]
+fn window_logic_picks_a_grain_and_shows_its_id() {
+    let (ctx, mut app) = paused_app();
+    run_frame(&ctx, &mut app);
+    let s = app.snapshot().unwrap().clone();
+    let k = 77;
+    // Aim the camera at grain k from inside it and click the centre of the view.
+    app.auto_camera = false;
+    app.camera.target = s.pos[k].as_vec3().to_array();
+    app.camera.distance = 0.5 * s.radius[k] as f32;
+    assert_eq!(app.pick_at((0.0, 0.0), 16.0 / 9.0), Some(k));
+    let lines = app.inspector();
+    assert_eq!(lines[0].0, "id");
+    assert!(lines[0].1.starts_with(&format!("{} (grain)", s.ids[k])), "{:?}", lines[0]);
+    assert!(lines.iter().any(|(n, _)| n == "LFFS"));
+    assert!(lines.iter().any(|(n, _)| n == "Voronoi index"));
+    run_frame(&ctx, &mut app);
+}
+
+#[test]
+fn window_colour_by_switch_changes_the_picture() {
+    let (ctx, mut app) = paused_app();
+    run_frame(&ctx, &mut app);
+    let a = app.render_rgba(320, 180).unwrap();
+    app.opts.color_by = ColorBy::Spin;
+    run_frame(&ctx, &mut app);
+    let label = app.current_view().unwrap().label.clone().unwrap();
+    assert_eq!(label.title, "|ω|");
+    assert_eq!(label.unit, "rad/s");
+    let b = app.render_rgba(320, 180).unwrap();
+    let differing = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+    assert!(differing > 1000, "only {differing} pixels differ");
+}
+
+#[test]
+fn window_step_button_path_advances_by_one() {
+    let (ctx, mut app) = paused_app();
+    let s0 = app.snapshot().unwrap().step;
+    app.send(SimCommand::Step);
+    let t0 = std::time::Instant::now();
+    while app.snapshot().unwrap().step == s0 && t0.elapsed() < T {
+        run_frame(&ctx, &mut app);
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert_eq!(app.snapshot().unwrap().step, s0 + 1);
+    assert!(!app.frame.as_ref().unwrap().running);
+}
