@@ -95,7 +95,8 @@ fn strong_links_are_the_contacts_above_the_mean() {
     assert!((strong_only.mean_force - mean).abs() < 1e-12);
     // Thicker with force, coloured between orange and red.
     let r: Vec<f32> = strong_only.links.iter().map(|l| l.radius).collect();
-    assert!(r[0] < r[1], "{r:?}"); // 7.5 N is thinner than 10 N? links keep contact order
+    // Links keep contact order: 10 N, then 7.5 N.
+    assert!(r[0] > r[1], "{r:?}");
     for l in &strong_only.links {
         assert!(l.color[0] >= STRONG_HIGH[0].min(STRONG_LOW[0]) && l.color[2] < 0.2);
     }
