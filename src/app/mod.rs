@@ -119,7 +119,9 @@ struct GpuView {
     size: (u32, u32),
 }
 
-const TEXTURE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// egui-wgpu expects user textures in `Rgba8Unorm` holding sRGB-encoded values (its shader
+/// does the gamma handling); the scene renderer writes sRGB-encoded values into non-sRGB targets.
+const TEXTURE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> wgpu::TextureView {
     device
@@ -431,10 +433,10 @@ impl ExplorerApp {
         ));
         ui.horizontal(|ui| {
             if running {
-                if ui.button("⏸ Pause").clicked() {
+                if ui.button("Pause").clicked() {
                     self.send(SimCommand::Pause);
                 }
-            } else if ui.button("▶ Run").clicked() {
+            } else if ui.button("Run").clicked() {
                 self.send(SimCommand::Run);
             }
             if ui.button("Step").clicked() {
@@ -525,11 +527,11 @@ impl ExplorerApp {
         ui.label("Force network");
         ui.checkbox(&mut self.opts.show_strong, "strong (F_n > threshold)");
         ui.checkbox(&mut self.opts.show_weak, "weak");
-        ui.add(egui::Slider::new(&mut self.opts.force_threshold, 0.1..=5.0).text("threshold × ⟨F_n⟩"));
+        ui.add(egui::Slider::new(&mut self.opts.force_threshold, 0.1..=5.0).text("threshold / mean F_n"));
         ui.add(egui::Slider::new(&mut self.opts.force_width_scale, 0.1..=4.0).text("width"));
         if let Some((_, _, v)) = &self.view {
             ui.label(format!(
-                "⟨F_n⟩ {:.3e} N: {} strong, {} weak",
+                "mean F_n {:.3e} N: {} strong, {} weak",
                 v.mean_force, v.strong, v.weak
             ));
         }
@@ -779,11 +781,12 @@ impl ExplorerApp {
                 Color32::WHITE,
             );
         }
-        if let Some(l) = &view.label {
-            let title = if l.unit.is_empty() {
-                l.title.clone()
+        {
+            let c = opts.color_by;
+            let title = if c.unit().is_empty() {
+                c.name().to_string()
             } else {
-                format!("{} ({})", l.title, l.unit)
+                format!("{} ({})", c.name(), c.unit())
             };
             painter.text(
                 Pos2::new(bar.center().x, bar.min.y - 10.0),

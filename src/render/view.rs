@@ -53,6 +53,19 @@ impl ColorBy {
         }
     }
 
+    /// Printable-ASCII title (the PNG colour bar's bitmap font has no Greek letters).
+    pub fn ascii_name(&self) -> &'static str {
+        match self {
+            ColorBy::Lffs => "LFFS",
+            ColorBy::Spin => "spin |w|",
+            ColorBy::KineticFluctuation => "dE_k",
+            ColorBy::ElasticEnergy => "E_el",
+            ColorBy::VelocityY => "v_y",
+            ColorBy::LocalPacking => "phi_local",
+            ColorBy::Species => "species (small/large)",
+        }
+    }
+
     pub fn unit(&self) -> &'static str {
         match self {
             ColorBy::Spin => "rad/s",
@@ -282,7 +295,7 @@ pub fn build_view(s: &Snapshot, opts: &ViewOptions) -> ViewData {
         }
     };
     out.label = Some(ColorBarLabel {
-        title: opts.color_by.name().into(),
+        title: opts.color_by.ascii_name().into(),
         unit: opts.color_by.unit().into(),
     });
     out.spheres.reserve(s.len());

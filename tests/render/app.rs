@@ -116,7 +116,7 @@ fn window_colour_by_switch_changes_the_picture() {
     app.opts.color_by = ColorBy::Spin;
     run_frame(&ctx, &mut app);
     let label = app.current_view().unwrap().label.clone().unwrap();
-    assert_eq!(label.title, "|ω|");
+    assert_eq!(label.title, "spin |w|");
     assert_eq!(label.unit, "rad/s");
     let b = app.render_rgba(320, 180).unwrap();
     let differing = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
