@@ -12,7 +12,10 @@ use std::time::Instant;
 pub fn cmd_bench(which: &str, steps: u64, grains: usize, checkpoint: Option<&Path>) -> Result<()> {
     match which {
         "engine" => engine(steps, grains),
-        "shear" => shear(steps, checkpoint.unwrap_or(Path::new("out/paper/checkpoint.bin"))),
+        "shear" => shear(
+            steps,
+            checkpoint.unwrap_or(Path::new("out/paper/checkpoint.bin")),
+        ),
         "tess" => tess_bench(grains),
         other => bail!("unknown benchmark `{other}` (known: engine, shear, tess)"),
     }
@@ -30,7 +33,9 @@ pub fn peak_memory_mib() -> Option<f64> {
 fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> Result<()> {
     let mut finals = vec![];
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
         let (rate, w) = pool.install(|| -> Result<(f64, World)> {
             let mut w = world.clone();
             w.after_load();
@@ -62,7 +67,10 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
         finals.push((rate, w));
     }
     let same = finals[0].1.pos == finals[1].1.pos;
-    println!("{label}: speed-up 1 → 2 threads ×{:.2}; final states bitwise identical: {same}", finals[1].0 / finals[0].0);
+    println!(
+        "{label}: speed-up 1 → 2 threads ×{:.2}; final states bitwise identical: {same}",
+        finals[1].0 / finals[0].0
+    );
     if let Some(m) = peak_memory_mib() {
         println!("{label}: peak resident memory {m:.0} MiB");
     }
@@ -104,10 +112,22 @@ pub fn dense_box(grains: usize) -> Result<World> {
     w.rayleigh_time = ts.rayleigh_time;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(2);
     for (p, &r) in pos.iter().zip(&radii) {
-        w.add_grain(*p, DVec3::new(rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1), rng.gen_range(-0.1..0.1)), DVec3::ZERO, r);
+        w.add_grain(
+            *p,
+            DVec3::new(
+                rng.gen_range(-0.1..0.1),
+                rng.gen_range(-0.1..0.1),
+                rng.gen_range(-0.1..0.1),
+            ),
+            DVec3::ZERO,
+            r,
+        );
     }
     w.prepare();
-    eprintln!("building a φ = 0.6 box of {grains} grains (cached in {})…", cache.display());
+    eprintln!(
+        "building a φ = 0.6 box of {grains} grains (cached in {})…",
+        cache.display()
+    );
     let target = (solid / 0.6).cbrt();
     let factor: f64 = 0.999;
     while w.domain.hi.x > target {
@@ -130,7 +150,12 @@ fn engine(steps: u64, grains: usize) -> Result<()> {
     let w = dense_box(grains)?;
     let solid: f64 = w.radius.iter().map(|&r| sphere_volume(r)).sum();
     let l = w.domain.length();
-    println!("engine: periodic box, {} grains, φ = {:.3}, dt = {:.2e} s, shaken at 0.1 m/s r.m.s.", w.n_free, solid / (l.x * l.y * l.z), w.dt);
+    println!(
+        "engine: periodic box, {} grains, φ = {:.3}, dt = {:.2e} s, shaken at 0.1 m/s r.m.s.",
+        w.n_free,
+        solid / (l.x * l.y * l.z),
+        w.dt
+    );
     time_threads("engine", &w, steps, Some(0.1))
 }
 
@@ -160,7 +185,9 @@ fn tess_bench(grains: usize) -> Result<()> {
         periodic: w.domain.periodic,
     };
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()?;
         let best = pool.install(|| -> Result<f64> {
             let mut best = f64::INFINITY;
             for _ in 0..5 {
@@ -171,7 +198,11 @@ fn tess_bench(grains: usize) -> Result<()> {
             }
             Ok(best)
         })?;
-        println!("tess: {} cells, {threads} thread(s): best of 5 {:.1} ms", pos.len(), best * 1e3);
+        println!(
+            "tess: {} cells, {threads} thread(s): best of 5 {:.1} ms",
+            pos.len(),
+            best * 1e3
+        );
     }
     Ok(())
 }

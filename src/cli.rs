@@ -84,7 +84,9 @@ pub fn main_with(cli: Cli) -> Result<()> {
         Some(Command::Gui(a)) => crate::app::run_gui(a),
         Some(Command::Run(a)) => cmd_run(a),
         Some(Command::Convergence { out }) => crate::convergence::cmd_convergence(&out),
-        Some(Command::Bench(a)) => crate::bench::cmd_bench(&a.which, a.steps, a.grains, a.checkpoint.as_deref()),
+        Some(Command::Bench(a)) => {
+            crate::bench::cmd_bench(&a.which, a.steps, a.grains, a.checkpoint.as_deref())
+        }
     }
 }
 

@@ -2,6 +2,8 @@
 //! analysis, with a renderer and a live explorer.
 
 pub mod analysis;
+#[cfg(feature = "gui")]
+pub mod app;
 pub mod bench;
 pub mod cli;
 pub mod convergence;
@@ -11,8 +13,6 @@ pub mod io;
 pub mod render;
 #[cfg(feature = "render")]
 pub mod render_cmd;
-#[cfg(feature = "gui")]
-pub mod app;
 pub mod run;
 pub mod scene;
 pub mod snapshot;

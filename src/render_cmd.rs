@@ -174,7 +174,8 @@ pub fn is_dump(path: &Path) -> bool {
 
 pub fn cmd_render(a: &RenderArgs) -> Result<()> {
     check_scale(a)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("{}: cannot create", a.out.display()))?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create", a.out.display()))?;
     let opts = a.view_options();
     let mut renderer = Renderer::new_headless()?;
     eprintln!("renderer: {}", renderer.adapter_info());

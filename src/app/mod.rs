@@ -296,10 +296,14 @@ impl ExplorerApp {
         if i >= s.len() {
             return vec![];
         }
-        if i < s.n_free && self.picked_fields.as_ref().is_none_or(|(st, _)| *st != s.step) {
-            if let Ok(g) = grain_fields(s, &FieldOptions::default()) {
-                self.picked_fields = Some((s.step, g));
-            }
+        if i < s.n_free
+            && self
+                .picked_fields
+                .as_ref()
+                .is_none_or(|(st, _)| *st != s.step)
+            && let Ok(g) = grain_fields(s, &FieldOptions::default())
+        {
+            self.picked_fields = Some((s.step, g));
         }
         let fields = self
             .picked_fields
@@ -362,7 +366,9 @@ impl ExplorerApp {
             && let Some(f) = &self.frame
         {
             match b.start {
-                None if f.running && f.snapshot.step > 0 => b.start = Some((Instant::now(), f.snapshot.step)),
+                None if f.running && f.snapshot.step > 0 => {
+                    b.start = Some((Instant::now(), f.snapshot.step))
+                }
                 None => {}
                 Some((t0, s0)) => {
                     b.frames += 1;
@@ -448,14 +454,22 @@ impl ExplorerApp {
         });
         let mut spf = self.steps_per_frame;
         if ui
-            .add(egui::Slider::new(&mut spf, 1..=500).logarithmic(true).text("steps/frame"))
+            .add(
+                egui::Slider::new(&mut spf, 1..=500)
+                    .logarithmic(true)
+                    .text("steps/frame"),
+            )
             .changed()
         {
             self.steps_per_frame = spf;
             self.send(SimCommand::StepsPerFrame(spf));
         }
         ui.horizontal(|ui| {
-            ui.add(egui::TextEdit::singleline(&mut self.scene_path).hint_text("scene.toml").desired_width(160.0));
+            ui.add(
+                egui::TextEdit::singleline(&mut self.scene_path)
+                    .hint_text("scene.toml")
+                    .desired_width(160.0),
+            );
             if ui.button("Load").clicked() && !self.scene_path.is_empty() {
                 self.params.clear();
                 self.send(SimCommand::Load(PathBuf::from(self.scene_path.trim())));
@@ -467,11 +481,7 @@ impl ExplorerApp {
             for (p, v) in self.params.iter_mut() {
                 ui.horizontal(|ui| {
                     let speed = (v.abs() * 0.01).max(1e-4);
-                    let r = ui.add(
-                        egui::DragValue::new(v)
-                            .speed(speed)
-                            .range(0.0..=f64::MAX),
-                    );
+                    let r = ui.add(egui::DragValue::new(v).speed(speed).range(0.0..=f64::MAX));
                     ui.label(if p.needs_reset() {
                         format!("{} (at reset)", p.label())
                     } else {
@@ -497,7 +507,11 @@ impl ExplorerApp {
             .selected_text(format!("{} {}", before.name(), before.unit()))
             .show_ui(ui, |ui| {
                 for c in ColorBy::ALL {
-                    ui.selectable_value(&mut self.opts.color_by, c, format!("{} {}", c.name(), c.unit()));
+                    ui.selectable_value(
+                        &mut self.opts.color_by,
+                        c,
+                        format!("{} {}", c.name(), c.unit()),
+                    );
                 }
             });
         if self.opts.color_by != before {
@@ -527,7 +541,10 @@ impl ExplorerApp {
         ui.label("Force network");
         ui.checkbox(&mut self.opts.show_strong, "strong (F_n > threshold)");
         ui.checkbox(&mut self.opts.show_weak, "weak");
-        ui.add(egui::Slider::new(&mut self.opts.force_threshold, 0.1..=5.0).text("threshold / mean F_n"));
+        ui.add(
+            egui::Slider::new(&mut self.opts.force_threshold, 0.1..=5.0)
+                .text("threshold / mean F_n"),
+        );
         ui.add(egui::Slider::new(&mut self.opts.force_width_scale, 0.1..=4.0).text("width"));
         if let Some((_, _, v)) = &self.view {
             ui.label(format!(
@@ -699,17 +716,19 @@ impl ExplorerApp {
         let opts = self.effective_options();
         let step = self.snapshot().map_or(0, |s| s.step);
         let key = (step, opts, self.camera, size);
-        if self.rendered.as_ref() == Some(&key) && self.gpu.as_ref().is_some_and(|g| g.size == size) {
+        if self.rendered.as_ref() == Some(&key) && self.gpu.as_ref().is_some_and(|g| g.size == size)
+        {
             return;
         }
         let device = &rs.device;
         match &mut self.gpu {
             None => {
                 let view = make_texture(device, size);
-                let id = rs
-                    .renderer
-                    .write()
-                    .register_native_texture(device, &view, wgpu::FilterMode::Linear);
+                let id = rs.renderer.write().register_native_texture(
+                    device,
+                    &view,
+                    wgpu::FilterMode::Linear,
+                );
                 self.gpu = Some(GpuView {
                     scene: SceneRenderer::new(device, TEXTURE_FORMAT),
                     view,
@@ -738,8 +757,15 @@ impl ExplorerApp {
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("fivefold explorer frame"),
         });
-        g.scene
-            .render(device, &rs.queue, &mut encoder, &g.view, &frame, size.0, size.1);
+        g.scene.render(
+            device,
+            &rs.queue,
+            &mut encoder,
+            &g.view,
+            &frame,
+            size.0,
+            size.1,
+        );
         rs.queue.submit([encoder.finish()]);
         self.rendered = Some(key);
     }

@@ -315,7 +315,11 @@ impl Sim {
             Ok(Ok((s, _))) => {
                 self.series.rows.push(s.row());
                 self.state = Some(s);
-                if self.error.as_deref().is_some_and(|e| !e.contains("default scene")) {
+                if self
+                    .error
+                    .as_deref()
+                    .is_some_and(|e| !e.contains("default scene"))
+                {
                     self.error = None;
                 }
             }
@@ -324,7 +328,10 @@ impl Sim {
                 self.running = false;
             }
             Err(p) => {
-                self.error = Some(format!("panic while building the scene: {}", panic_text(&*p)));
+                self.error = Some(format!(
+                    "panic while building the scene: {}",
+                    panic_text(&*p)
+                ));
                 self.running = false;
             }
         }
@@ -354,7 +361,9 @@ impl Sim {
                 .map_err(|e| format!("{}: {e}", path.display()))
                 .and_then(|t| {
                     let f = path.display().to_string();
-                    Scene::parse(&t, &f).map(|s| (s, t, f)).map_err(|e| e.to_string())
+                    Scene::parse(&t, &f)
+                        .map(|s| (s, t, f))
+                        .map_err(|e| e.to_string())
                 }) {
                 Ok((s, t, f)) => {
                     self.scene = s;

@@ -177,7 +177,13 @@ impl NeighborList {
         let len = domain.length();
         assert!(n < (1 << 27), "more than 2^27 spheres");
         self.shifts = (0..27)
-            .map(|c: i32| DVec3::new(((c % 3) - 1) as f64 * len.x, ((c / 3 % 3) - 1) as f64 * len.y, ((c / 9) - 1) as f64 * len.z))
+            .map(|c: i32| {
+                DVec3::new(
+                    ((c % 3) - 1) as f64 * len.x,
+                    ((c / 3 % 3) - 1) as f64 * len.y,
+                    ((c / 9) - 1) as f64 * len.z,
+                )
+            })
             .collect();
         // Chunks of grains, each a flat list of partners plus row lengths: no allocation per grain.
         const ROWS: usize = 512;
@@ -236,11 +242,12 @@ impl NeighborList {
         for (flat, lens) in &chunks {
             let mut at = 0usize;
             for &len in lens {
-                self.pairs.extend(flat[at..at + len as usize].iter().map(|&j| Pair {
-                    i,
-                    j: j & ((1 << 27) - 1),
-                    image: (j >> 27) as u8,
-                }));
+                self.pairs
+                    .extend(flat[at..at + len as usize].iter().map(|&j| Pair {
+                        i,
+                        j: j & ((1 << 27) - 1),
+                        image: (j >> 27) as u8,
+                    }));
                 at += len as usize;
                 self.row_start.push(self.pairs.len() as u32);
                 i += 1;

@@ -304,11 +304,11 @@ pub fn build_view(s: &Snapshot, opts: &ViewOptions) -> ViewData {
     } else {
         1.0
     };
-    for i in 0..n {
+    for (i, v) in values.iter().enumerate().take(n) {
         out.spheres.push(Sphere {
             center: f32x3(s.pos[i]),
             radius: scale * s.radius[i] as f32,
-            value: values[i] as f32,
+            value: *v as f32,
         });
     }
     if opts.show_walls {

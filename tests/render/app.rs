@@ -102,7 +102,11 @@ fn window_logic_picks_a_grain_and_shows_its_id() {
     assert_eq!(app.pick_at((0.0, 0.0), 16.0 / 9.0), Some(k));
     let lines = app.inspector();
     assert_eq!(lines[0].0, "id");
-    assert!(lines[0].1.starts_with(&format!("{} (grain)", s.ids[k])), "{:?}", lines[0]);
+    assert!(
+        lines[0].1.starts_with(&format!("{} (grain)", s.ids[k])),
+        "{:?}",
+        lines[0]
+    );
     assert!(lines.iter().any(|(n, _)| n == "LFFS"));
     assert!(lines.iter().any(|(n, _)| n == "Voronoi index"));
     run_frame(&ctx, &mut app);

@@ -30,7 +30,9 @@ fn default_scene_frame_is_not_blank_and_has_a_sane_histogram() {
         if d > 30 {
             foreground += 1;
         }
-        *buckets.entry([p.0[0] / 32, p.0[1] / 32, p.0[2] / 32]).or_default() += 1;
+        *buckets
+            .entry([p.0[0] / 32, p.0[1] / 32, p.0[2] / 32])
+            .or_default() += 1;
     }
     let share = foreground as f64 / total as f64;
     // The cell fills the middle of the picture; the rest is background.
@@ -39,11 +41,24 @@ fn default_scene_frame_is_not_blank_and_has_a_sane_histogram() {
     assert!(buckets.len() >= 20, "only {} colour buckets", buckets.len());
     let mut counts: Vec<usize> = buckets.values().copied().collect();
     counts.sort_unstable_by(|a, b| b.cmp(a));
-    assert!(counts[1] < total / 4, "second colour covers {} of {total}", counts[1]);
+    assert!(
+        counts[1] < total / 4,
+        "second colour covers {} of {total}",
+        counts[1]
+    );
     // The viridis range appears: some bluish-purple and some yellow-green grains.
-    let purple = img.pixels().filter(|p| p.0[2] > p.0[1] + 20 && p.0[0] > 40).count();
-    let yellow = img.pixels().filter(|p| p.0[0] > 150 && p.0[1] > 150 && p.0[2] < 100).count();
-    assert!(purple > 100 && yellow > 100, "purple {purple}, yellow {yellow}");
+    let purple = img
+        .pixels()
+        .filter(|p| p.0[2] > p.0[1] + 20 && p.0[0] > 40)
+        .count();
+    let yellow = img
+        .pixels()
+        .filter(|p| p.0[0] > 150 && p.0[1] > 150 && p.0[2] < 100)
+        .count();
+    assert!(
+        purple > 100 && yellow > 100,
+        "purple {purple}, yellow {yellow}"
+    );
 }
 
 #[test]
@@ -66,7 +81,8 @@ fn colour_by_changes_the_picture() {
 #[test]
 fn matches_the_reference_image() {
     let img = render(&lffs_strong(), 480, 270);
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/render/reference/default_300_lffs.png");
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/render/reference/default_300_lffs.png");
     if std::env::var_os("FIVEFOLD_UPDATE_REFERENCE").is_some() || !path.exists() {
         img.save(&path).unwrap();
         eprintln!("wrote {}", path.display());
@@ -77,7 +93,9 @@ fn matches_the_reference_image() {
     let mut sum = 0u64;
     let mut large = 0usize;
     for (p, q) in img.pixels().zip(reference.pixels()) {
-        let d: u32 = (0..3).map(|k| (p.0[k] as i32 - q.0[k] as i32).unsigned_abs()).sum();
+        let d: u32 = (0..3)
+            .map(|k| (p.0[k] as i32 - q.0[k] as i32).unsigned_abs())
+            .sum();
         sum += d as u64;
         if d > 60 {
             large += 1;

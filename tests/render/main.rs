@@ -1,8 +1,8 @@
 //! Rendering, view building and explorer tests (run on Mesa lavapipe without a GPU).
 #![cfg(feature = "render")]
 
+#[cfg(feature = "gui")]
+mod app;
 mod common;
 mod frame;
 mod view;
-#[cfg(feature = "gui")]
-mod app;

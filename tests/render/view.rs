@@ -1,7 +1,7 @@
 use super::common::snapshot_300;
 use fivefold::render::view::{
-    ColorBy, STRONG_HIGH, STRONG_LOW, ViewOptions, auto_range, build_view, camera_ray, grain_values,
-    parse_slab, pick,
+    ColorBy, STRONG_HIGH, STRONG_LOW, ViewOptions, auto_range, build_view, camera_ray,
+    grain_values, parse_slab, pick,
 };
 use fivefold::snapshot::Contact;
 use glam::DVec3;
@@ -16,7 +16,10 @@ fn lffs_colouring_follows_the_tessellation() {
     let f = fivefold::analysis::grain::grain_fields(s, &Default::default()).unwrap();
     for i in 0..s.n_free {
         let (a, b) = (v.values[i], f.lffs[i]);
-        assert!(a == b || (a.is_nan() && b.is_nan()), "grain {i}: {a} vs {b}");
+        assert!(
+            a == b || (a.is_nan() && b.is_nan()),
+            "grain {i}: {a} vs {b}"
+        );
         assert_eq!(v.spheres[i].value.to_bits(), (a as f32).to_bits());
     }
     // Moving one grain changes the LFFS (and so the colour) of grains around it.
@@ -42,7 +45,10 @@ fn fields_without_tessellation_and_walls() {
     assert_eq!(vy[5], s.vel[5].y);
     let sp = grain_values(s, ColorBy::Species).unwrap();
     let large = sp.iter().filter(|&&x| x == 1.0).count();
-    assert!(large > s.n_free / 3 && large < 2 * s.n_free / 3, "{large} large grains");
+    assert!(
+        large > s.n_free / 3 && large < 2 * s.n_free / 3,
+        "{large} large grains"
+    );
     let with = build_view(s, &ViewOptions::default());
     assert_eq!(with.spheres.len(), s.len());
     assert!(with.spheres[s.n_free..].iter().all(|p| p.value.is_nan()));
@@ -120,7 +126,10 @@ fn strong_links_are_the_contacts_above_the_mean() {
             ..ViewOptions::default()
         },
     );
-    assert_eq!(high.strong, forces.iter().filter(|&&f| f > 2.0 * mean).count());
+    assert_eq!(
+        high.strong,
+        forces.iter().filter(|&&f| f > 2.0 * mean).count()
+    );
 }
 
 #[test]
@@ -142,7 +151,10 @@ fn picking_finds_the_grain_under_the_ray() {
     let (o, d) = camera_ray(&cam, 16.0 / 9.0, 0.0, 0.0);
     assert_eq!(pick(s, &opts, o, d), Some(k));
     // Pointing away from everything hits nothing.
-    assert_eq!(pick(s, &opts, glam::Vec3::new(0.05, 0.05, 10.0), glam::Vec3::Z), None);
+    assert_eq!(
+        pick(s, &opts, glam::Vec3::new(0.05, 0.05, 10.0), glam::Vec3::Z),
+        None
+    );
 }
 
 #[test]
