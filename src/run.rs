@@ -148,7 +148,10 @@ pub fn install_interrupt_handler() {
     ONCE.call_once(|| {
         // SAFETY: the handler touches one atomic and nothing else.
         unsafe {
-            libc::signal(libc::SIGINT, on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t);
+            libc::signal(
+                libc::SIGINT,
+                on_sigint as extern "C" fn(libc::c_int) as libc::sighandler_t,
+            );
         }
     });
 }
