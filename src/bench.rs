@@ -171,7 +171,14 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
         s.world.dt,
         tau / p.max(1e-30)
     );
-    time_threads("shear", &s.world, steps, None)
+    let mut w = s.world;
+    if let Some(share) = std::env::var("FIVEFOLD_BENCH_SKIN").ok().and_then(|v| v.parse::<f64>().ok()) {
+        let d_min = 2.0 * w.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        w.nlist.skin = share * d_min;
+        w.rebuild_neighbors();
+        println!("shear: skin set to {share} d_min");
+    }
+    time_threads("shear", &w, steps, None)
 }
 
 fn tess_bench(grains: usize) -> Result<()> {
