@@ -172,7 +172,10 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
         tau / p.max(1e-30)
     );
     let mut w = s.world;
-    if let Some(share) = std::env::var("FIVEFOLD_BENCH_SKIN").ok().and_then(|v| v.parse::<f64>().ok()) {
+    if let Some(share) = std::env::var("FIVEFOLD_BENCH_SKIN")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+    {
         let d_min = 2.0 * w.radius.iter().cloned().fold(f64::INFINITY, f64::min);
         w.nlist.skin = share * d_min;
         w.rebuild_neighbors();

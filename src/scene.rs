@@ -594,6 +594,8 @@ impl Scene {
     }
 
     /// Builds the world: grains, walls, time step, stages.
+    // `!(a > b)` on purpose: it also refuses NaN.
+    #[allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
     pub fn build(&self, file: &str) -> Result<Built, SceneError> {
         let invalid = |key: &str, reason: String| SceneError::Invalid {
             file: file.to_string(),

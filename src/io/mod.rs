@@ -62,25 +62,6 @@ impl Csv {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn atomic_write_replaces_whole_file_and_leaves_no_temp() {
-        let dir = tempfile::tempdir().unwrap();
-        let p = dir.path().join("sub/a.csv");
-        let mut c = Csv::new(&["t", "x"]);
-        c.row(&[0.5, 1e-9]);
-        c.write(&p).unwrap();
-        assert_eq!(
-            std::fs::read_to_string(&p).unwrap(),
-            "t,x\n0.5,0.000000001\n"
-        );
-        assert!(!tmp_path(&p).exists());
-    }
-}
-
 /// A snapshot as a LAMMPS/LIGGGHTS text dump (the columns OVITO reads). Plate spheres get
 /// type 2 (bottom) and 3 (top); grains type 1.
 pub fn dump_text(s: &crate::snapshot::Snapshot) -> String {
@@ -132,4 +113,23 @@ pub fn dump_text(s: &crate::snapshot::Snapshot) -> String {
         );
     }
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_whole_file_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("sub/a.csv");
+        let mut c = Csv::new(&["t", "x"]);
+        c.row(&[0.5, 1e-9]);
+        c.write(&p).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "t,x\n0.5,0.000000001\n"
+        );
+        assert!(!tmp_path(&p).exists());
+    }
 }

@@ -170,6 +170,7 @@ fn loaded_pair() -> World {
 }
 
 #[test]
+#[allow(clippy::needless_range_loop)]
 fn rigid_rotation_of_a_contacting_pair_keeps_the_tangential_force() {
     let mut w = loaded_pair();
     let ft0 = w.force[0] - w.force[0].dot(DVec3::X) * DVec3::X;

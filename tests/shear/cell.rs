@@ -218,7 +218,7 @@ fn every_output_is_written_and_readable() {
     let mut s = run::start(&scene, "smoke.toml", &text).unwrap().0;
     let plan = OutputPlan::from_scene(&scene, dir.path().to_path_buf(), false);
     run::drive(&mut s, &plan, Some(2000)).unwrap();
-    let frames = fivefold::io::dump::read_dump(&dir.path().join("dump.0000002000.txt")).unwrap();
+    let frames = fivefold::io::dump::read_dump(dir.path().join("dump.0000002000.txt")).unwrap();
     assert_eq!(frames.len(), 1);
     assert_eq!(frames[0].positions.len(), s.world.len());
     assert_eq!(frames[0].periodic, [true, true, false]);
