@@ -185,6 +185,33 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
 }
 
 fn tess_bench(grains: usize) -> Result<()> {
+    // The seed's own case when a paper run exists: x, y periodic, z bounded, plates included.
+    if let Ok(s) = crate::run::resume(Path::new("out/paper/checkpoint.bin")) {
+        let snap = s.snapshot();
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()?;
+            let best = pool.install(|| -> Result<f64> {
+                let mut best = f64::INFINITY;
+                for _ in 0..5 {
+                    let t0 = Instant::now();
+                    let t = crate::analysis::grain::tessellation(
+                        &snap,
+                        &crate::tess::Filters::default(),
+                    )?;
+                    best = best.min(t0.elapsed().as_secs_f64());
+                    std::hint::black_box(t);
+                }
+                Ok(best)
+            })?;
+            println!(
+                "tess: paper cell ({} spheres, x/y periodic, z bounded, plates included), {threads} thread(s): best of 5 {:.1} ms",
+                snap.len(),
+                best * 1e3
+            );
+        }
+    }
     let w = dense_box(grains)?;
     let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| p.to_array()).collect();
     let input = crate::tess::TessInput {

@@ -102,7 +102,8 @@ impl Snapshot {
                     Body::Plate(k) => 1 + *k,
                 })
                 .collect(),
-            pos: w.pos.clone(),
+            // The engine wraps only at neighbour rebuilds; consumers get positions in the box.
+            pos: w.pos.iter().map(|p| w.domain.wrap(*p)).collect(),
             vel: w.vel.clone(),
             omega: w.omega.clone(),
             force: w.force.clone(),
