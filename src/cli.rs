@@ -227,12 +227,14 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
     };
     let wall = t0.elapsed().as_secs_f64();
     if let Err(e) = &result {
-        // Keep what was computed: the series so far and the last state.
-        let _ = state.series_csv().write(&dir.join("timeseries.csv"));
-        bail!(
-            "{e}\n(last checkpoint and the time series so far are in {})",
-            dir.display()
-        );
+        if matches!(e, run::RunError::Interrupted { .. }) {
+            bail!("{e} (output in {})", dir.display());
+        }
+        // The checkpoint and timeseries.csv hold the last good state; the state at the failure
+        // goes beside them for diagnosis.
+        let crash = dir.join("crash.dump.txt");
+        let _ = crate::io::atomic_write(&crash, crate::io::dump_text(&state.snapshot()).as_bytes());
+        bail!("{e}\n(the state at the failure is in {})", crash.display());
     }
     let mut summary = format!(
         "scene {}\nsteps {}\nsimulated time {:.6} s\nwall time {:.2} s\nparticle-steps/s {:.3e}\n",

@@ -85,6 +85,9 @@ pub struct RunState {
     pub compaction_steps: Option<u64>,
     pub series: Vec<SeriesRow>,
     pub finished: bool,
+    /// Fault injection for tests: make grain `.1`'s velocity NaN right after step `.0`.
+    #[serde(skip)]
+    pub inject_nan: Option<(u64, usize)>,
 }
 
 /// Where and how often to write.
@@ -134,6 +137,18 @@ pub enum RunError {
     },
     #[error("interrupted at step {step}; the checkpoint is written: continue with --resume")]
     Interrupted { step: u64 },
+    #[error("{err}\n(the checkpoint holds the last good state{})", match checkpoint_step { Some(s) => format!(", step {s}"), None => String::from(": the last one written before the fault") })]
+    Fault {
+        err: BlowUp,
+        checkpoint_step: Option<u64>,
+    },
+}
+
+/// Steps between in-memory copies of the state kept for a fault (a multiple of the check
+/// interval, so the copy has passed the checks).
+fn good_every(check_interval: u64) -> u64 {
+    let c = check_interval.max(1);
+    c * 1000u64.div_ceil(c)
 }
 
 /// Set by SIGINT (Ctrl-C): the run stops after the current step and writes a checkpoint.
@@ -234,6 +249,7 @@ impl RunState {
             compaction_steps: None,
             series: vec![],
             finished: false,
+            inject_nan: None,
         };
         s.enter_stage();
         s
@@ -341,6 +357,11 @@ impl RunState {
         }
         self.world.step()?;
         self.stage_step += 1;
+        if let Some((at, i)) = self.inject_nan
+            && self.world.step == at
+        {
+            self.world.vel[i] = glam::DVec3::splat(f64::NAN);
+        }
         if let Stage::Compaction {
             tolerance,
             window_steps,
@@ -424,6 +445,8 @@ pub fn drive_observed(
     };
     let mut last_stage = usize::MAX;
     let mut done = 0u64;
+    let keep_every = good_every(state.world.limits.check_interval);
+    let mut last_good: Option<Box<RunState>> = None;
     if state.series.is_empty() && plan.series_every > 0 {
         let r = state.row();
         state.series.push(r);
@@ -455,7 +478,27 @@ pub fn drive_observed(
                 step: state.world.step,
             });
         }
-        let going = state.advance()?;
+        let going = match state.advance() {
+            Ok(g) => g,
+            Err(RunError::BlowUp(err)) => {
+                if let Some(b) = &bar {
+                    b.abandon_with_message("fault: writing the last good state");
+                }
+                // The last copy that passed the checks becomes the checkpoint (with its series).
+                let checkpoint_step = match last_good.as_deref() {
+                    Some(good) => {
+                        write_checkpoint(good, plan)?;
+                        Some(good.world.step)
+                    }
+                    None => None,
+                };
+                return Err(RunError::Fault {
+                    err,
+                    checkpoint_step,
+                });
+            }
+            Err(e) => return Err(e),
+        };
         done += 1;
         let step = state.world.step;
         if plan.series_every > 0
@@ -485,6 +528,9 @@ pub fn drive_observed(
         }
         if plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every) {
             write_checkpoint(state, plan)?;
+        }
+        if step.is_multiple_of(keep_every) {
+            last_good = Some(Box::new(state.clone()));
         }
         if let Some(f) = observer.as_deref_mut() {
             f(state);

@@ -231,3 +231,27 @@ fn mutated_scene_files_never_panic() {
     println!("3000 mutated scenes: {rejected} rejected with a message, none panicked");
     assert!(rejected > 1000);
 }
+
+#[test]
+fn a_fault_during_a_run_leaves_the_last_good_state_as_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::parse(SMOKE, "smoke.toml").unwrap();
+    let mut s = run::start(&scene, "smoke.toml", SMOKE).unwrap().0;
+    let plan = run::OutputPlan::from_scene(&scene, dir.path().to_path_buf(), false);
+    s.inject_nan = Some((2600, 3));
+    let err = run::drive(&mut s, &plan, None).unwrap_err();
+    let text = err.to_string();
+    println!("{text}");
+    assert!(
+        text.contains("non-finite") && text.contains("last good state, step 2000"),
+        "{text}"
+    );
+    let good = run::resume(&run::checkpoint_path(dir.path())).unwrap();
+    assert_eq!(good.world.step, 2000);
+    assert_eq!(
+        good.series.last().map(|r| r.step),
+        Some(2000),
+        "series matches the checkpoint"
+    );
+    assert!(good.world.vel.iter().all(|v| v.is_finite()));
+}
