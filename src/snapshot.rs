@@ -60,7 +60,6 @@ pub struct Snapshot {
 
 impl Snapshot {
     pub fn from_world(w: &World) -> Snapshot {
-        let out = w.pair_outputs();
         let mut contacts = Vec::new();
         for (k, p) in w.nlist.pairs.iter().enumerate() {
             let (i, j) = (p.i as usize, p.j as usize);
@@ -71,7 +70,7 @@ impl Snapshot {
                 continue;
             }
             let normal = branch / dist;
-            let f = out.get(k).map_or(DVec3::ZERO, |o| o.f);
+            let f = w.pair_force(k);
             let params = &w.pair_params[k];
             let spring = w.springs.get(k).copied().unwrap_or(DVec3::ZERO);
             contacts.push(Contact {

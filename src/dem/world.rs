@@ -77,6 +77,10 @@ pub struct World {
     pub rayleigh_time: f64,
     #[serde(skip)]
     pair_out: Vec<PairOut>,
+    /// 1 where the pair touched at the last force evaluation: non-touching pairs (about half of
+    /// the list) write and are read as one byte instead of a whole `PairOut`.
+    #[serde(skip)]
+    pair_touch: Vec<u8>,
     #[serde(skip)]
     pub last_contacts: usize,
 }
@@ -115,6 +119,7 @@ impl World {
             limits: Limits::default(),
             rayleigh_time: f64::INFINITY,
             pair_out: vec![],
+            pair_touch: vec![],
             last_contacts: 0,
         }
     }
@@ -372,6 +377,8 @@ impl World {
         self.pair_out.clear();
         self.pair_out
             .resize(self.nlist.pairs.len(), PairOut::default());
+        self.pair_touch.clear();
+        self.pair_touch.resize(self.nlist.pairs.len(), 0);
     }
 
     /// Reorders the free grains by grid cell (plate spheres keep their place). Returns
@@ -434,6 +441,9 @@ impl World {
             self.pair_out
                 .resize(self.nlist.pairs.len(), PairOut::default());
         }
+        if self.pair_touch.len() != self.nlist.pairs.len() {
+            self.pair_touch.resize(self.nlist.pairs.len(), 0);
+        }
         let ctx = PairContext {
             shifts: &self.nlist.shifts,
             pos: &self.pos,
@@ -447,19 +457,26 @@ impl World {
         let chunks: Vec<ChunkStats> = if self.tangential {
             self.pair_out
                 .par_chunks_mut(CHUNK)
+                .zip(self.pair_touch.par_chunks_mut(CHUNK))
                 .zip(self.springs.par_chunks_mut(CHUNK))
                 .enumerate()
-                .map(|(c, (out, spr))| {
+                .map(|(c, ((out, touch), spr))| {
                     let base = c * CHUNK;
                     let mut st = ChunkStats::default();
                     for k in 0..out.len() {
-                        out[k] = ctx.eval(
+                        match ctx.eval(
                             pairs[base + k],
                             &params[base + k],
                             Some(&mut spr[k]),
                             base + k,
                             &mut st,
-                        );
+                        ) {
+                            Some(o) => {
+                                out[k] = o;
+                                touch[k] = 1;
+                            }
+                            None => touch[k] = 0,
+                        }
                     }
                     st
                 })
@@ -467,13 +484,20 @@ impl World {
         } else {
             self.pair_out
                 .par_chunks_mut(CHUNK)
+                .zip(self.pair_touch.par_chunks_mut(CHUNK))
                 .enumerate()
-                .map(|(c, out)| {
+                .map(|(c, (out, touch))| {
                     let base = c * CHUNK;
                     let mut st = ChunkStats::default();
                     for k in 0..out.len() {
-                        out[k] =
-                            ctx.eval(pairs[base + k], &params[base + k], None, base + k, &mut st);
+                        match ctx.eval(pairs[base + k], &params[base + k], None, base + k, &mut st)
+                        {
+                            Some(o) => {
+                                out[k] = o;
+                                touch[k] = 1;
+                            }
+                            None => touch[k] = 0,
+                        }
                     }
                     st
                 })
@@ -491,6 +515,7 @@ impl World {
 
         // Gather: each grain sums its pairs in list order, so the sum never depends on threads.
         let out = &self.pair_out;
+        let touch = &self.pair_touch;
         let rows = &self.nlist.row_start;
         let inc_start = &self.nlist.incoming_start;
         let inc = &self.nlist.incoming;
@@ -510,14 +535,19 @@ impl World {
                     let i = c * CHUNK + k;
                     let mut f = DVec3::ZERO;
                     let mut t = DVec3::ZERO;
-                    for o in &out[rows[i] as usize..rows[i + 1] as usize] {
-                        f += o.f;
-                        t += o.ti;
+                    let (r0, r1) = (rows[i] as usize, rows[i + 1] as usize);
+                    for (o, &on) in out[r0..r1].iter().zip(&touch[r0..r1]) {
+                        if on != 0 {
+                            f += o.f;
+                            t += o.ti;
+                        }
                     }
                     for &p in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
-                        let o = &out[p as usize];
-                        f -= o.f;
-                        t += o.tj;
+                        if touch[p as usize] != 0 {
+                            let o = &out[p as usize];
+                            f -= o.f;
+                            t += o.tj;
+                        }
                     }
                     fs[k] = f;
                     ts[k] = t;
@@ -693,10 +723,19 @@ impl World {
         &self.pair_out
     }
 
+    /// Force on the first grain of pair `k` at the last force evaluation (zero if apart).
+    pub fn pair_force(&self, k: usize) -> DVec3 {
+        match (self.pair_touch.get(k), self.pair_out.get(k)) {
+            (Some(&1), Some(o)) => o.f,
+            _ => DVec3::ZERO,
+        }
+    }
+
     /// Restores scratch buffers after deserialisation (checkpoint resume). Pair outputs are
     /// only read by snapshots and are recomputed by the next step.
     pub fn after_load(&mut self) {
         self.pair_out = vec![PairOut::default(); self.nlist.pairs.len()];
+        self.pair_touch = vec![0; self.nlist.pairs.len()];
     }
 }
 
@@ -718,7 +757,7 @@ impl PairContext<'_> {
         spring: Option<&mut DVec3>,
         index: usize,
         st: &mut ChunkStats,
-    ) -> PairOut {
+    ) -> Option<PairOut> {
         let (i, j) = (pair.i as usize, pair.j as usize);
         let d = if pair.image == super::neighbor::NO_SHIFT {
             self.pos[j] - self.pos[i]
@@ -729,10 +768,13 @@ impl PairContext<'_> {
         let rsum = ri + rj;
         let dist2 = d.length_squared();
         if dist2 >= rsum * rsum {
-            if let Some(s) = spring {
+            // Contact open: forget the tangential history (written only if there was one).
+            if let Some(s) = spring
+                && *s != DVec3::ZERO
+            {
                 *s = DVec3::ZERO;
             }
-            return PairOut::default();
+            return None;
         }
         let dist = dist2.sqrt();
         let n = d * (1.0 / dist);
@@ -749,10 +791,10 @@ impl PairContext<'_> {
         let v_rel = self.vel[i] - self.vel[j] + (ai * self.omega[i] + aj * self.omega[j]).cross(n);
         let c = contact_force(params, n, overlap, v_rel, spring, self.dt);
         let g = n.cross(c.tangential);
-        PairOut {
+        Some(PairOut {
             f: c.force,
             ti: ai * g,
             tj: aj * g,
-        }
+        })
     }
 }
