@@ -106,6 +106,9 @@ pub enum SimCommand {
     SetParam(Param, f64),
     /// Steps between tessellations for the mean-LFFS series (0: none).
     TessEvery(u64),
+    /// Fault injection: the next step panics inside the simulation (the window must show it
+    /// and stay alive; used by the tests).
+    InjectPanic,
     Quit,
 }
 
@@ -251,6 +254,7 @@ struct Sim {
     error: Option<String>,
     steps_per_frame: u32,
     tess_every: u64,
+    inject_panic: bool,
     series: Series,
     pending_reset: bool,
     latest: Latest<SimFrame>,
@@ -294,6 +298,7 @@ impl Sim {
             error,
             steps_per_frame: 20,
             tess_every: 1000,
+            inject_panic: false,
             series: Series::default(),
             pending_reset: false,
             latest,
@@ -384,6 +389,7 @@ impl Sim {
                 }
             }
             SimCommand::TessEvery(n) => self.tess_every = n,
+            SimCommand::InjectPanic => self.inject_panic = true,
             SimCommand::Quit => return false,
         }
         self.publish(true);
@@ -402,7 +408,11 @@ impl Sim {
         let tess_every = self.tess_every;
         let mut rows = Vec::new();
         let mut want_tess = false;
+        let inject = std::mem::take(&mut self.inject_panic);
         let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
+            if inject {
+                panic!("injected fault in the simulation thread");
+            }
             for _ in 0..n {
                 let going = state.advance()?;
                 let step = state.world.step;
