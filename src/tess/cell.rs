@@ -143,6 +143,13 @@ impl Poly {
         self.rmax2 = self.max_r2();
     }
 
+    /// Face loops from the dual representation `self.dual`.
+    pub fn load_dual(&mut self) {
+        let mut d = std::mem::take(&mut self.dual);
+        d.write_poly(self);
+        self.dual = d;
+    }
+
     #[inline]
     pub fn face_loop(&self, f: &FaceRec) -> &[u32] {
         &self.loops[f.start as usize..(f.start + f.len) as usize]

@@ -13,7 +13,7 @@
 //! exact lattices come out as single vertices.
 
 use super::FaceSource;
-use super::cell::{Clip, FaceRec, Poly, dot};
+use super::cell::{Clip, FaceRec, Poly, cross, dot, norm, sub};
 
 #[derive(Clone, Copy, Default)]
 struct Tri {
@@ -34,10 +34,11 @@ pub(crate) struct Dual {
     pub rmax2: f64,
     /// whether a cut reused an on-plane vertex (exact copies exist that
     /// [`Dual::write_poly`] must merge)
-    has_copies: bool,
+    pub has_copies: bool,
     // scratch
+    /// signed plane values of the current cut; `s > tol` marks the vertices
+    /// outside (removed) while the cut is applied
     s: Vec<f64>,
-    out: Vec<bool>,
     /// indices of the vertices outside the current plane (ascending)
     outl: Vec<u16>,
     /// boundary edges: (x, y, new vertex position)
@@ -127,15 +128,14 @@ impl Dual {
         let nt = self.tris.len();
         if self.s.len() < nt {
             self.s.resize(nt, 0.0);
-            self.out.resize(nt, false);
             self.outl.resize(nt, 0);
         }
         let tris = &self.tris[..nt];
         let s = &mut self.s[..nt];
-        let out = &mut self.out[..nt];
         let outl = &mut self.outl[..nt];
         let mut nout = 0usize;
-        let mut any_in = false;
+        // smallest plane value (some vertex is inside iff it is below -tol)
+        let mut smin = f64::INFINITY;
         // largest squared radius of the kept vertices
         let mut kept_r2 = 0.0f64;
         for t in 0..nt {
@@ -143,17 +143,16 @@ impl Dual {
             let sk = n[0] * tr.v[0] + n[1] * tr.v[1] + n[2] * tr.v[2] - rhs;
             s[t] = sk;
             let o = sk > tol;
-            out[t] = o;
             outl[nout] = t as u16;
             nout += o as usize;
-            any_in |= sk < -tol;
+            smin = if sk < smin { sk } else { smin };
             let r2 = if o { 0.0 } else { tr.r2 };
             kept_r2 = if r2 > kept_r2 { r2 } else { kept_r2 };
         }
         if nout == 0 {
             return Clip::Unchanged;
         }
-        if !any_in {
+        if smin >= -tol {
             return Clip::Empty;
         }
         self.cut(tol, src, nout, kept_r2)
@@ -179,7 +178,6 @@ impl Dual {
         {
             let bnd = &mut self.bnd[..3 * nout];
             let tris = &self.tris[..nt];
-            let out = &self.out[..nt];
             let s = &self.s[..nt];
             let edge = &self.edge[..];
             for &t in &self.outl[..nout] {
@@ -188,7 +186,7 @@ impl Dual {
                 for k in 0..3 {
                     let (x, y) = (tp[k], tp[if k == 2 { 0 } else { k + 1 }]);
                     let u = edge[y as usize * cap + x as usize] as usize;
-                    if u >= nt || out[u] {
+                    if u >= nt || s[u] > tol {
                         continue;
                     }
                     let su = s[u];
@@ -218,72 +216,82 @@ impl Dual {
         if self.nxt.len() < np {
             self.nxt.resize(np, NONE);
         }
-        for &(x, _, _) in &self.bnd[..nb] {
-            self.nxt[x as usize] = NONE;
-        }
-        let mut ok = true;
-        for &(x, y, _) in &self.bnd[..nb] {
-            let slot = &mut self.nxt[x as usize];
-            if *slot != NONE {
-                ok = false;
-                break;
+        {
+            let bnd = &self.bnd[..nb];
+            let nxt = &mut self.nxt[..np];
+            for &(x, _, _) in bnd {
+                nxt[x as usize] = NONE;
             }
-            *slot = y;
-        }
-        if ok {
-            let first = self.bnd[0].0;
+            for &(x, y, _) in bnd {
+                let slot = &mut nxt[x as usize];
+                if *slot != NONE {
+                    return Clip::Failed;
+                }
+                *slot = y;
+            }
+            let first = bnd[0].0;
             let mut cur = first;
             let mut count = 0;
             loop {
                 count += 1;
-                let nx = self.nxt[cur as usize];
+                let nx = nxt[cur as usize];
                 if nx == NONE || count > nb {
-                    ok = false;
-                    break;
+                    return Clip::Failed;
                 }
                 cur = nx;
                 if cur == first {
                     break;
                 }
             }
-            ok &= count == nb;
-        }
-        if !ok {
-            return Clip::Failed;
+            if count != nb {
+                return Clip::Failed;
+            }
         }
         // commit: overwrite removed vertices by new ones, append the rest,
         // then fill the remaining removed slots from the end
         self.planes.push(src);
         self.has_copies |= copies;
         let mut r2 = kept_r2;
-        for b in 0..nb {
-            let (x, y, v) = self.bnd[b];
-            let vr2 = dot(v, v);
-            r2 = r2.max(vr2);
-            let tri = Tri {
-                p: [x, y, pn],
-                v,
-                r2: vr2,
-            };
-            let id = if b < nout {
-                let slot = self.outl[b] as usize;
-                self.tris[slot] = tri;
-                self.out[slot] = false;
-                slot
-            } else {
-                self.tris.push(tri);
-                self.tris.len() - 1
-            };
-            self.edge[x as usize * cap + y as usize] = id as u16;
-            self.edge[y as usize * cap + np] = id as u16;
-            self.edge[np * cap + x as usize] = id as u16;
+        let nin = nb.min(nout);
+        if nb > nout {
+            self.tris.resize(nt + nb - nout, Tri::default());
+        }
+        {
+            let tris = &mut self.tris[..];
+            let sv = &mut self.s[..nt];
+            let outl = &self.outl[..nout];
+            let edge = &mut self.edge[..cap * cap];
+            let bnd = &self.bnd[..nb];
+            let row = np * cap;
+            for (b, &(x, y, v)) in bnd.iter().enumerate() {
+                let vr2 = dot(v, v);
+                if vr2 > r2 {
+                    r2 = vr2;
+                }
+                let id = if b < nin {
+                    let slot = outl[b] as usize;
+                    sv[slot] = f64::NEG_INFINITY;
+                    slot
+                } else {
+                    nt + b - nin
+                };
+                tris[id] = Tri {
+                    p: [x, y, pn],
+                    v,
+                    r2: vr2,
+                };
+                let (x, y) = (x as usize, y as usize);
+                edge[x * cap + y] = id as u16;
+                edge[y * cap + np] = id as u16;
+                edge[row + x] = id as u16;
+            }
         }
         if nout > nb {
             // holes outl[nb..nout] (ascending); move live tail vertices in
             let mut end = nt;
             for hi in nb..nout {
                 let h = self.outl[hi] as usize;
-                while end > h && self.out[end - 1] {
+                while end > h && self.s[end - 1] > tol {
                     end -= 1;
                 }
                 if end <= h {
@@ -291,18 +299,129 @@ impl Dual {
                 }
                 end -= 1;
                 self.tris[h] = self.tris[end];
-                self.out[end] = true;
-                self.out[h] = false;
+                self.s[end] = f64::INFINITY;
+                self.s[h] = f64::NEG_INFINITY;
                 self.link(h);
             }
             // strip any remaining dead tail entries
-            while end > 0 && self.out[end - 1] {
+            while end > 0 && self.s[end - 1] > tol {
                 end -= 1;
             }
             self.tris.truncate(end);
         }
         self.rmax2 = r2;
         Clip::Cut
+    }
+
+    /// Raw face measures straight from the dual representation, for a cell
+    /// without copied vertices: the faces, their vertex loops and all
+    /// arithmetic are exactly those of [`Dual::write_poly`] followed by the
+    /// face-loop formulas (same order, same operations), so the results are
+    /// bitwise identical. Per face: `(edge count, source, area)`, pushed to
+    /// `faces`; per face edge (in loop order): its length, pushed to
+    /// `edge_len`. Returns `Some([6·volume, area, Σ edge length])`, or `None`
+    /// (nothing usable pushed) when the cell has copies or a face walk does
+    /// not close (then use [`Dual::write_poly`]).
+    pub fn measure(
+        &mut self,
+        faces: &mut Vec<(u32, FaceSource, f64)>,
+        edge_len: &mut Vec<f64>,
+    ) -> Option<[f64; 3]> {
+        if self.has_copies {
+            return None;
+        }
+        let nt = self.tris.len();
+        let cap = self.cap;
+        let np = self.planes.len();
+        let mut seen = std::mem::take(&mut self.seen);
+        seen.clear();
+        seen.resize(np, false);
+        let tris = &self.tris[..nt];
+        let edge = &self.edge[..];
+        let planes = &self.planes[..np];
+        // without copies every vertex is on exactly 3 faces: 3·nt face edges
+        edge_len.clear();
+        edge_len.resize(3 * nt, 0.0);
+        let el = &mut edge_len[..];
+        let mut ne = 0usize;
+        let mut volume = 0.0;
+        let mut area = 0.0;
+        let mut edge_sum = 0.0;
+        let mut ok = true;
+        'all: for t in 0..nt {
+            for k in 0..3 {
+                let a = tris[t].p[k] as usize;
+                if seen[a] {
+                    continue;
+                }
+                seen[a] = true;
+                let e0 = ne;
+                let sum0 = edge_sum;
+                let tp = tris[t].p;
+                // the plane before `a` in the triple
+                let mut c = tp[if k == 0 { 2 } else { k - 1 }] as usize;
+                let row = &edge[a * cap..a * cap + cap];
+                let v0 = tris[t].v;
+                let mut prev = v0;
+                // prev − v0
+                let mut dp = [0.0f64; 3];
+                let mut acc = [0.0f64; 3];
+                let mut m = 1usize;
+                let mut cur = row[c] as usize;
+                while cur != t {
+                    if cur >= nt || m >= nt || ne + 1 >= el.len() {
+                        ok = false;
+                        break 'all;
+                    }
+                    let tr = &tris[cur];
+                    let tp = tr.p;
+                    // `cur` holds a → c; the plane before `a` is the third one
+                    c ^= (tp[0] ^ tp[1] ^ tp[2]) as usize ^ a;
+                    if c >= cap {
+                        ok = false;
+                        break 'all;
+                    }
+                    let v = tr.v;
+                    let l = norm(sub(v, prev));
+                    el[ne] = l;
+                    ne += 1;
+                    edge_sum += l;
+                    let d = sub(v, v0);
+                    if m >= 2 {
+                        let cr = cross(dp, d);
+                        acc[0] += cr[0];
+                        acc[1] += cr[1];
+                        acc[2] += cr[2];
+                    }
+                    dp = d;
+                    prev = v;
+                    m += 1;
+                    cur = row[c] as usize;
+                }
+                if m >= 3 {
+                    let l = norm(sub(v0, prev));
+                    el[ne] = l;
+                    ne += 1;
+                    edge_sum += l;
+                    volume += dot(v0, acc);
+                    let fa = 0.5 * norm(acc);
+                    area += fa;
+                    faces.push((m as u32, planes[a], fa));
+                } else {
+                    ne = e0;
+                    edge_sum = sum0;
+                }
+            }
+        }
+        edge_len.truncate(ne);
+        self.seen = seen;
+        if ok {
+            Some([volume, area, edge_sum])
+        } else {
+            faces.clear();
+            edge_len.clear();
+            None
+        }
     }
 
     /// Convert to face loops in `poly` (merging copied vertices).

@@ -56,6 +56,33 @@ pub(crate) struct Grid {
     r2max: f64,
 }
 
+/// Per-cell lookup tables for the blocks within Chebyshev radius [`K0`] of
+/// the home block (phases 1a and 1b), per axis and offset `o + K0`: the same
+/// values [`Grid::block`] and the phase-1b distance test compute, without the
+/// per-block wrapping logic.
+struct Near {
+    /// squared gap from the centre to the block along the axis
+    gap2: [[f64; WA]; 3],
+    /// block index contribution (`None` outside the grid on a bounded axis)
+    idx: [[Option<usize>; WA]; 3],
+    /// `shift − xi` along the axis
+    off: [[f64; WA]; 3],
+    /// whether the periodic shift is zero
+    zs: [[bool; WA]; 3],
+}
+
+const W: usize = 2 * K0 as usize + 1;
+/// table size: a power of two >= [`W`], indexed with `& (WA - 1)` (no bounds
+/// checks in the search loops)
+const WA: usize = 8;
+const _: () = assert!(W <= WA && WA.is_power_of_two());
+
+/// Table index of a block offset (`|o| <= K0`).
+#[inline]
+fn near_k(o: [i32; 3]) -> [usize; 3] {
+    [0, 1, 2].map(|a| ((o[a] + K0) as usize) & (WA - 1))
+}
+
 /// Result of computing one cell.
 pub(crate) enum CellOutcome {
     Ok,
@@ -202,7 +229,8 @@ impl Grid {
         b
     }
 
-    /// Compute the cell of sphere `i` into `poly`. If a clip reports an
+    /// Compute the cell of sphere `i` into `poly.dual` (convert with
+    /// [`Poly::load_dual`] when face loops are needed). If a clip reports an
     /// inconsistent topology, the cell is recomputed with the tolerance
     /// multiplied by 100, then 10⁴; on the last try failing planes are
     /// skipped and the cell is reported as degenerate.
@@ -211,20 +239,10 @@ impl Grid {
         for attempt in 0..3 {
             let last = attempt == 2;
             match self.compute_once(i, poly, mul, last) {
-                Some(CellOutcome::Empty) => return CellOutcome::Empty,
-                Some(o) => {
-                    let Poly { dual, .. } = poly;
-                    let mut d = std::mem::take(dual);
-                    d.write_poly(poly);
-                    poly.dual = d;
-                    return o;
-                }
+                Some(o) => return o,
                 None => mul *= 100.0,
             }
         }
-        let mut d = std::mem::take(&mut poly.dual);
-        d.write_poly(poly);
-        poly.dual = d;
         CellOutcome::Degenerate
     }
 
@@ -268,6 +286,7 @@ impl Grid {
         };
         st.update_dc(ri2, self.r2max);
         let home = self.home(xi);
+        let nr = self.near(xi, home);
 
         // phase 1a: the blocks adjacent to the home block (D = 0), cut in
         // order of increasing plane distance (far fewer cuts than block order)
@@ -278,20 +297,13 @@ impl Grid {
         let mut first = 0;
         while first < self.offsets.len() && self.offsets[first].1 == 0.0 {
             let o = self.offsets[first].0;
-            let u = [home[0] + o[0], home[1] + o[1], home[2] + o[2]];
-            if let BlockResult::Empty = self.gather_block(i, xi, ri2, u, &mut cands) {
+            let blk = self.near_block(&nr, o);
+            if let BlockResult::Empty = self.gather_block(i, ri2, blk, &mut cands, &mut keys) {
                 poly.cands = cands;
                 poly.keys = keys;
                 return Some(CellOutcome::Empty);
             }
             first += 1;
-        }
-        // sort by plane distance: key = order-preserving bits of the f32
-        // plane distance (upper 32 bits) | candidate index
-        for (k, c) in cands.iter().enumerate() {
-            let h = (c.key as f32).to_bits();
-            let h = if h >> 31 == 1 { !h } else { h | 0x8000_0000 };
-            keys.push(((h as u64) << 32) | k as u64);
         }
         // only the nearest planes need to come in order (they build the
         // cell); the rest is mostly rejected by the radius test anyway
@@ -335,22 +347,14 @@ impl Grid {
             if d2 >= st.dc2 {
                 break;
             }
-            let u = [home[0] + o[0], home[1] + o[1], home[2] + o[2]];
             // exact distance from the centre to the (unwrapped) block
-            let mut e2 = 0.0;
-            for a in 0..3 {
-                let b0 = self.glo[a] + u[a] as f64 * self.bs[a] - xi[a];
-                let g = if b0 > 0.0 {
-                    b0
-                } else {
-                    (-(b0 + self.bs[a])).max(0.0)
-                };
-                e2 += g * g;
-            }
+            let k = near_k(o);
+            let e2 = 0.0 + nr.gap2[0][k[0]] + nr.gap2[1][k[1]] + nr.gap2[2][k[2]];
             if e2 >= st.dc2 {
                 continue;
             }
-            match self.cut_block(i, xi, ri2, u, poly, &mut st, tol_mul, skip_failures) {
+            let blk = self.near_block(&nr, o);
+            match self.cut_range(i, ri2, blk, poly, &mut st, tol_mul, skip_failures) {
                 BlockResult::Continue => {}
                 BlockResult::Empty => return Some(CellOutcome::Empty),
                 BlockResult::Failed => return None,
@@ -427,6 +431,62 @@ impl Grid {
         })
     }
 
+    fn near(&self, xi: [f64; 3], home: [i32; 3]) -> Near {
+        let mut nr = Near {
+            gap2: [[0.0; WA]; 3],
+            idx: [[None; WA]; 3],
+            off: [[0.0; WA]; 3],
+            zs: [[true; WA]; 3],
+        };
+        let stride = [
+            1usize,
+            self.nb[0] as usize,
+            self.nb[0] as usize * self.nb[1] as usize,
+        ];
+        for a in 0..3 {
+            for k in 0..W {
+                let u = home[a] + k as i32 - K0;
+                // as in phase 1b
+                let b0 = self.glo[a] + u as f64 * self.bs[a] - xi[a];
+                let g = if b0 > 0.0 {
+                    b0
+                } else {
+                    (-(b0 + self.bs[a])).max(0.0)
+                };
+                nr.gap2[a][k] = g * g;
+                // as in `block`
+                let n = self.nb[a];
+                let mut shift = 0.0;
+                let b = if u >= 0 && u < n {
+                    Some(u)
+                } else if self.periodic[a] {
+                    let q = u.div_euclid(n);
+                    shift = q as f64 * self.len[a];
+                    Some(u - q * n)
+                } else {
+                    None
+                };
+                nr.idx[a][k] = b.map(|b| b as usize * stride[a]);
+                nr.off[a][k] = shift - xi[a];
+                nr.zs[a][k] = shift == 0.0;
+            }
+        }
+        nr
+    }
+
+    /// [`Grid::block`] for an offset `o` within [`K0`] of the home block.
+    #[inline]
+    fn near_block(&self, nr: &Near, o: [i32; 3]) -> Option<(usize, usize, [f64; 3], bool)> {
+        let k = near_k(o);
+        let bi = nr.idx[0][k[0]]? + nr.idx[1][k[1]]? + nr.idx[2][k[2]]?;
+        Some((
+            self.start[bi] as usize,
+            self.start[bi + 1] as usize,
+            [nr.off[0][k[0]], nr.off[1][k[1]], nr.off[2][k[2]]],
+            nr.zs[0][k[0]] && nr.zs[1][k[1]] && nr.zs[2][k[2]],
+        ))
+    }
+
     /// Storage range, position offset and zero-shift flag of the (unwrapped)
     /// block `u`; `None` outside the grid on a bounded axis.
     #[inline]
@@ -470,7 +530,25 @@ impl Grid {
         tol_mul: f64,
         skip_failures: bool,
     ) -> BlockResult {
-        let Some((s0, s1, off, zero_shift)) = self.block(xi, u) else {
+        let blk = self.block(xi, u);
+        self.cut_range(i, ri2, blk, poly, st, tol_mul, skip_failures)
+    }
+
+    /// Cut the cell by all spheres of a block (as returned by
+    /// [`Grid::block`]).
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    fn cut_range(
+        &self,
+        i: usize,
+        ri2: f64,
+        blk: Option<(usize, usize, [f64; 3], bool)>,
+        poly: &mut Poly,
+        st: &mut SearchState,
+        tol_mul: f64,
+        skip_failures: bool,
+    ) -> BlockResult {
+        let Some((s0, s1, off, zero_shift)) = blk else {
             return BlockResult::Continue;
         };
         for k in s0..s1 {
@@ -512,12 +590,12 @@ impl Grid {
     fn gather_block(
         &self,
         i: usize,
-        xi: [f64; 3],
         ri2: f64,
-        u: [i32; 3],
+        blk: Option<(usize, usize, [f64; 3], bool)>,
         cands: &mut Vec<Cand>,
+        keys: &mut Vec<u64>,
     ) -> BlockResult {
-        let Some((s0, s1, off, zero_shift)) = self.block(xi, u) else {
+        let Some((s0, s1, off, zero_shift)) = blk else {
             return BlockResult::Continue;
         };
         for k in s0..s1 {
@@ -534,7 +612,12 @@ impl Grid {
             }
             // sort key: signed squared plane distance h·|h|, h = rhs / d
             let key = rhs * rhs.abs() / d2;
-            cands.push(Cand { key, p, rhs, d2, j });
+            // sorted by plane distance: key = order-preserving bits of the
+            // f32 plane distance (upper 32 bits) | candidate index
+            let h = (key as f32).to_bits();
+            let h = if h >> 31 == 1 { !h } else { h | 0x8000_0000 };
+            keys.push(((h as u64) << 32) | cands.len() as u64);
+            cands.push(Cand { p, rhs, d2, j });
         }
         BlockResult::Continue
     }
@@ -543,7 +626,6 @@ impl Grid {
 /// Candidate plane of phase 1's first group.
 #[derive(Clone, Copy)]
 pub(crate) struct Cand {
-    key: f64,
     p: [f64; 3],
     rhs: f64,
     d2: f64,

@@ -191,7 +191,8 @@ pub struct Tessellator {
 #[derive(Default)]
 struct Scratch {
     poly: Poly,
-    face_area: Vec<f64>,
+    /// per raw face: (edge count, source, area)
+    faces: Vec<(u32, FaceSource, f64)>,
     edge_len: Vec<f64>,
 }
 
@@ -220,12 +221,10 @@ impl Tessellator {
         let mut poly = Poly::default();
         match self.grid.compute(i, &mut poly) {
             CellOutcome::Empty => None,
-            _ => Some(Cell::from_poly(
-                i,
-                self.grid.pos[i],
-                self.grid.radii[i],
-                &poly,
-            )),
+            _ => Some({
+                poly.load_dual();
+                Cell::from_poly(i, self.grid.pos[i], self.grid.radii[i], &poly)
+            }),
         }
     }
 
@@ -235,7 +234,7 @@ impl Tessellator {
         let out: Vec<(CellStats, bool)> = (0..n)
             .into_par_iter()
             .with_min_len(64)
-            .map_init(Scratch::default, |sc, i| self.stats(i, filters, sc))
+            .map_init(Scratch::default, |sc, i| self.stats(i, filters, sc, false))
             .collect();
         let mut t = Tessellation {
             cells: Vec::with_capacity(n),
@@ -254,7 +253,16 @@ impl Tessellator {
         t
     }
 
-    fn stats(&self, i: usize, filters: &Filters, sc: &mut Scratch) -> (CellStats, bool) {
+    /// Statistics of cell `i`, measured on the dual representation (or, with
+    /// `via_loops` or when the cell has copied vertices, on the face loops;
+    /// both give bitwise identical results).
+    fn stats(
+        &self,
+        i: usize,
+        filters: &Filters,
+        sc: &mut Scratch,
+        via_loops: bool,
+    ) -> (CellStats, bool) {
         let outcome = self.grid.compute(i, &mut sc.poly);
         let r = self.grid.radii[i];
         let sphere = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
@@ -269,33 +277,47 @@ impl Tessellator {
             );
         }
         let degenerate = matches!(outcome, CellOutcome::Degenerate);
-        let p = &sc.poly;
-        sc.face_area.clear();
+        sc.faces.clear();
         sc.edge_len.clear();
-        let mut volume = 0.0;
-        let mut area = 0.0;
-        let mut edge_sum = 0.0;
-        let mut touches = false;
-        let mut raw_edges = 0u32;
-        for f in &p.faces {
-            let lp = p.face_loop(f);
-            let av = area_vector(&p.verts, lp);
-            volume += cell::dot(p.verts[lp[0] as usize], av);
-            let a = 0.5 * norm(av);
-            sc.face_area.push(a);
-            area += a;
-            let m = lp.len();
-            for k in 0..m {
-                let l = norm(sub(
-                    p.verts[lp[(k + 1) % m] as usize],
-                    p.verts[lp[k] as usize],
-                ));
-                sc.edge_len.push(l);
-                edge_sum += l;
+        let measured = if via_loops {
+            None
+        } else {
+            sc.poly.dual.measure(&mut sc.faces, &mut sc.edge_len)
+        };
+        let [mut volume, area, edge_sum] = match measured {
+            Some(m) => m,
+            None => {
+                // copied vertices: merge them in the face loops first
+                sc.poly.load_dual();
+                let p = &sc.poly;
+                let mut volume = 0.0;
+                let mut area = 0.0;
+                let mut edge_sum = 0.0;
+                for f in &p.faces {
+                    let lp = p.face_loop(f);
+                    let av = area_vector(&p.verts, lp);
+                    volume += cell::dot(p.verts[lp[0] as usize], av);
+                    let a = 0.5 * norm(av);
+                    sc.faces.push((f.len, f.src, a));
+                    area += a;
+                    let m = lp.len();
+                    for k in 0..m {
+                        let l = norm(sub(
+                            p.verts[lp[(k + 1) % m] as usize],
+                            p.verts[lp[k] as usize],
+                        ));
+                        sc.edge_len.push(l);
+                        edge_sum += l;
+                    }
+                }
+                [volume, area, edge_sum]
             }
-            raw_edges += m as u32;
-            touches |= matches!(f.src, FaceSource::Boundary { .. });
-        }
+        };
+        let touches = sc
+            .faces
+            .iter()
+            .any(|f| matches!(f.1, FaceSource::Boundary { .. }));
+        let raw_edges = sc.edge_len.len() as u32;
         volume /= 6.0;
         let mean_edge = if sc.edge_len.is_empty() {
             0.0
@@ -306,13 +328,13 @@ impl Tessellator {
         let edge_thr = filters.min_edge_length_fraction * mean_edge;
         let mut index = [0u32; 8];
         let mut faces = 0u32;
-        let mut neighbours = Vec::with_capacity(p.faces.len());
+        let mut neighbours = Vec::with_capacity(sc.faces.len());
         let mut e0 = 0usize;
-        for (fi, f) in p.faces.iter().enumerate() {
-            let m = f.len as usize;
+        for &(m, src, fa) in &sc.faces {
+            let m = m as usize;
             let edges = &sc.edge_len[e0..e0 + m];
             e0 += m;
-            if sc.face_area[fi] < area_thr {
+            if fa < area_thr {
                 continue;
             }
             let k = edges.iter().filter(|&&l| l >= edge_thr).count();
@@ -321,7 +343,7 @@ impl Tessellator {
             }
             index[(k - 3).min(7)] += 1;
             faces += 1;
-            if let FaceSource::Grain(j) = f.src {
+            if let FaceSource::Grain(j) = src {
                 neighbours.push(j);
             }
         }
@@ -345,7 +367,7 @@ impl Tessellator {
                 neighbours,
                 touches_boundary: touches,
                 empty: false,
-                raw_faces: p.faces.len() as u32,
+                raw_faces: sc.faces.len() as u32,
                 raw_edges_per_face_sum: raw_edges,
             },
             degenerate,

@@ -707,3 +707,32 @@ fn jitter_at_tolerance_scale() {
         check_all_index(&t, BCC, "bcc jittered");
     }
 }
+
+#[test]
+fn dual_measure_matches_face_loops() {
+    // generic (jittered), exact lattice (copied vertices) and bounded inputs
+    let mut sets = vec![
+        random_set(400, 11, [true, true, false], true),
+        random_set(300, 12, [true; 3], false),
+        fcc(3),
+    ];
+    let mut f = fcc(3);
+    f.perturb(1e-7, 1.0, 5);
+    sets.push(f);
+    for s in &sets {
+        let t = Tessellator::new(&s.input()).unwrap();
+        for filters in [Filters::default(), Filters::NONE] {
+            let mut a = Scratch::default();
+            let mut b = Scratch::default();
+            for i in 0..t.len() {
+                let x = t.stats(i, &filters, &mut a, false);
+                let y = t.stats(i, &filters, &mut b, true);
+                assert_eq!(x.1, y.1, "cell {i}");
+                let (x, y) = (x.0, y.0);
+                assert_eq!(x.volume.to_bits(), y.volume.to_bits(), "cell {i}");
+                assert_eq!(x.area.to_bits(), y.area.to_bits(), "cell {i}");
+                assert_eq!(x, y, "cell {i}");
+            }
+        }
+    }
+}
