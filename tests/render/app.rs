@@ -63,19 +63,39 @@ fn parameters_reset_and_errors_keep_the_thread_alive() {
     // A broken scene file: its error (file and key) is shown, the current scene stays.
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("broken.toml");
-    std::fs::write(&bad, fivefold::scene::DEFAULT_SCENE.replace("friction = 0.5", "friction = -1.0")).unwrap();
+    std::fs::write(
+        &bad,
+        fivefold::scene::DEFAULT_SCENE.replace("friction = 0.5", "friction = -1.0"),
+    )
+    .unwrap();
     sim.send(SimCommand::Reset);
     sim.send(SimCommand::Load(bad.clone()));
-    let f = sim.wait_for(T, |f| f.error.as_ref().is_some_and(|e| e.contains("broken.toml"))).unwrap();
-    assert!(f.error.as_ref().unwrap().contains("material.friction"), "{:?}", f.error);
+    let f = sim
+        .wait_for(T, |f| {
+            f.error.as_ref().is_some_and(|e| e.contains("broken.toml"))
+        })
+        .unwrap();
+    assert!(
+        f.error.as_ref().unwrap().contains("material.friction"),
+        "{:?}",
+        f.error
+    );
     assert_eq!(f.scene_name, "default");
     // A panic inside the simulation is caught and shown; the thread keeps serving commands.
     sim.send(SimCommand::InjectPanic);
     sim.send(SimCommand::Step);
-    let f = sim.wait_for(T, |f| f.error.as_ref().is_some_and(|e| e.contains("injected fault"))).unwrap();
+    let f = sim
+        .wait_for(T, |f| {
+            f.error
+                .as_ref()
+                .is_some_and(|e| e.contains("injected fault"))
+        })
+        .unwrap();
     assert!(sim.is_alive(), "{:?}", f.error);
     sim.send(SimCommand::Reset);
-    let f = sim.wait_for(T, |f| f.error.is_none() && f.snapshot.step == 0).unwrap();
+    let f = sim
+        .wait_for(T, |f| f.error.is_none() && f.snapshot.step == 0)
+        .unwrap();
     assert_eq!(f.scene_name, "default");
 }
 
