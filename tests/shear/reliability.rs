@@ -21,6 +21,19 @@ fn scene_file(dir: &std::path::Path) -> std::path::PathBuf {
     p
 }
 
+/// Waits (up to a minute) until the run in `dir` has written its first checkpoint.
+fn wait_for_checkpoint(dir: &std::path::Path) {
+    let t0 = std::time::Instant::now();
+    while !run::checkpoint_path(dir).exists() {
+        assert!(
+            t0.elapsed().as_secs() < 60,
+            "no checkpoint appeared in {}",
+            dir.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
 fn load(dir: &std::path::Path) -> run::RunState {
     run::resume(&run::checkpoint_path(dir)).unwrap()
 }
@@ -43,7 +56,7 @@ fn sigkill_then_resume_ends_bitwise_equal_to_an_uninterrupted_run() {
     assert!(ok.success());
 
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(std::process::id() as u64);
-    let wait = rng.gen_range(800..2500);
+    let wait = rng.gen_range(0..1500);
     let mut child = Command::new(BIN)
         .args([
             "run",
@@ -54,6 +67,8 @@ fn sigkill_then_resume_ends_bitwise_equal_to_an_uninterrupted_run() {
         ])
         .spawn()
         .unwrap();
+    // A random moment after the first checkpoint.
+    wait_for_checkpoint(&b);
     std::thread::sleep(std::time::Duration::from_millis(wait));
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
@@ -115,7 +130,8 @@ fn sigint_stops_cleanly_with_a_checkpoint() {
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(900));
+    wait_for_checkpoint(&out);
+    std::thread::sleep(std::time::Duration::from_millis(200));
     Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
