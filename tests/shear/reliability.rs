@@ -81,7 +81,7 @@ fn sigkill_then_resume_ends_bitwise_equal_to_an_uninterrupted_run() {
     );
     assert_eq!(csv.lines().count(), killed.series.len() + 1);
     println!(
-        "killed after {wait} ms; last checkpoint at step {}",
+        "killed {wait} ms after the first checkpoint; last checkpoint at step {}",
         killed.world.step
     );
 
