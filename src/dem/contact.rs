@@ -51,7 +51,7 @@ pub fn pair_params(
 }
 
 /// Eq. 1 as a repulsive magnitude: k_n δ^{3/2} + η_n δ^{1/4} δ̇, clamped at zero (no attraction).
-#[inline]
+#[inline(always)]
 pub fn normal_force(p: &PairParams, overlap: f64, sqrt_overlap: f64, overlap_rate: f64) -> f64 {
     let elastic = p.kn * overlap * sqrt_overlap;
     let damping = p.eta_n * sqrt_overlap.sqrt() * overlap_rate;
@@ -60,7 +60,7 @@ pub fn normal_force(p: &PairParams, overlap: f64, sqrt_overlap: f64, overlap_rat
 
 /// Brings the tangential spring into the current tangent plane, keeping its length, so that a
 /// rigid rotation of the pair neither creates nor destroys stored elastic energy.
-#[inline]
+#[inline(always)]
 pub fn rotate_spring(spring: DVec3, n: DVec3) -> DVec3 {
     let len2 = spring.length_squared();
     if len2 == 0.0 {
@@ -84,7 +84,7 @@ pub fn rotate_spring(spring: DVec3, n: DVec3) -> DVec3 {
 /// Eq. 2 with the Coulomb cap: trial force −k_t δ^{1/2} ξ − η_t δ^{1/4} v_t; when it exceeds μ F_n
 /// it is scaled back to μ F_n along its direction and the spring reset so the spring alone gives
 /// that force (LIGGGHTS's choice: no damping while sliding). Returns (force on i, sliding).
-#[inline]
+#[inline(always)]
 pub fn tangential_force(
     p: &PairParams,
     sqrt_overlap: f64,
@@ -122,7 +122,7 @@ pub struct ContactForce {
 
 /// Composes the sub-models for one touching pair. `spring` is `None` when the scene has no
 /// friction (no tangential history is kept then).
-#[inline]
+#[inline(always)]
 pub fn contact_force(
     p: &PairParams,
     n: DVec3,

@@ -749,7 +749,7 @@ struct PairContext<'a> {
 }
 
 impl PairContext<'_> {
-    #[inline]
+    #[inline(always)]
     fn eval(
         &self,
         pair: super::neighbor::Pair,
