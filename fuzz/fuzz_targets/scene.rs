@@ -6,7 +6,7 @@ use fivefold::scene::Scene;
 use libfuzzer_sys::fuzz_target;
 
 /// Builds only scenes that are cheap to build, so that executions stay fast:
-/// at most 2,000 grains, a bounded number of insertion attempts, and a domain
+/// at most 2,000 grains, at most the default 20,000 insertion attempts per grain, and a domain
 /// (and insertion region) at most 100 smallest diameters along each edge.
 fn cheap_to_build(s: &Scene) -> bool {
     let g = &s.grains;
@@ -21,7 +21,7 @@ fn cheap_to_build(s: &Scene) -> bool {
         .map(|g| 2.0 * g.radius)
         .fold(f64::INFINITY, f64::min);
     if let Some(gen_) = &g.generate {
-        if gen_.attempts > 20_000 || gen_.count.saturating_mul(gen_.attempts) > 4_000_000 {
+        if gen_.attempts > 20_000 {
             return false;
         }
         d_min = d_min.min(gen_.diameter / gen_.size_ratio);
