@@ -65,9 +65,30 @@ impl Domain {
     }
 }
 
+/// Cell counts of a uniform grid with cells at least `cell` wide over `len`, coarsened until the
+/// grid has at most `max_cells` cells (a huge sparse box must not ask for a huge grid).
+pub fn grid_dims(len: DVec3, cell: f64, max_cells: usize) -> [usize; 3] {
+    let mut c = cell.max(1e-300);
+    loop {
+        let dims: [usize; 3] =
+            std::array::from_fn(|k| ((len[k] / c).floor().min(1e9) as usize).max(1));
+        if dims.iter().product::<usize>() <= max_cells.max(1) {
+            return dims;
+        }
+        c *= 1.25;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grid_is_coarsened_for_sparse_boxes() {
+        let d = grid_dims(DVec3::splat(10.0), 1e-4, 1 << 20);
+        assert!(d.iter().product::<usize>() <= 1 << 20);
+        assert_eq!(grid_dims(DVec3::new(1.0, 2.0, 3.0), 0.5, 1000), [2, 4, 6]);
+    }
 
     #[test]
     fn minimum_image_and_wrap() {

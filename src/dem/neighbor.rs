@@ -53,16 +53,14 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(domain: &Domain, lo: DVec3, hi: DVec3, cell_min: f64) -> Grid {
-        let mut dims = [1usize; 3];
-        let mut inv = DVec3::ZERO;
-        for k in 0..3 {
-            let len = (hi[k] - lo[k]).max(cell_min);
-            // Cap the count so a sparse tall box cannot ask for a huge grid.
-            let n = ((len / cell_min).floor() as usize).clamp(1, 512);
-            dims[k] = n;
-            inv[k] = n as f64 / len;
-        }
+    fn new(domain: &Domain, lo: DVec3, hi: DVec3, cell_min: f64, max_cells: usize) -> Grid {
+        let lens = (hi - lo).max(DVec3::splat(cell_min));
+        let dims = super::domain::grid_dims(lens, cell_min, max_cells);
+        let inv = DVec3::new(
+            dims[0] as f64 / lens.x,
+            dims[1] as f64 / lens.y,
+            dims[2] as f64 / lens.z,
+        );
         let ncell = dims[0] * dims[1] * dims[2];
         let mut stencil = Vec::with_capacity(ncell);
         for cz in 0..dims[2] {
@@ -114,12 +112,10 @@ impl Grid {
     }
 
     /// Whether the same cell counts still give cells of at least `cell_min` over [lo, hi].
-    fn fits(&self, domain: &Domain, lo: DVec3, hi: DVec3, cell_min: f64) -> bool {
-        (0..3).all(|k| {
-            let len = (hi[k] - lo[k]).max(cell_min);
-            let n = ((len / cell_min).floor() as usize).clamp(1, 512);
-            n == self.dims[k]
-        }) && domain.periodic == self.periodic
+    fn fits(&self, domain: &Domain, lo: DVec3, hi: DVec3, cell_min: f64, max_cells: usize) -> bool {
+        let lens = (hi - lo).max(DVec3::splat(cell_min));
+        super::domain::grid_dims(lens, cell_min, max_cells) == self.dims
+            && domain.periodic == self.periodic
     }
 
     fn moved_to(mut self, lo: DVec3, hi: DVec3) -> Grid {
@@ -181,9 +177,11 @@ impl NeighborList {
                 hi[k] = pos.iter().map(|p| p[k]).fold(f64::NEG_INFINITY, f64::max) + 1e-12;
             }
         }
+        // At most two cells per sphere: a sparse box gets coarser cells, not a huge grid.
+        let max_cells = (2 * n).clamp(64, 1 << 21);
         let grid = match self.grid.take() {
-            Some(g) if g.fits(domain, lo, hi, cutoff) => g.moved_to(lo, hi),
-            _ => Grid::new(domain, lo, hi, cutoff),
+            Some(g) if g.fits(domain, lo, hi, cutoff, max_cells) => g.moved_to(lo, hi),
+            _ => Grid::new(domain, lo, hi, cutoff, max_cells),
         };
         let ncell = grid.stencil.len();
         // Counting sort of sphere indices by cell (stable: ascending index inside a cell).

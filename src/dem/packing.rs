@@ -61,8 +61,7 @@ pub fn random_sequential(
     let r_max = radii.iter().cloned().fold(0.0, f64::max);
     let cell = (2.0 * r_max).max(1e-12);
     let len = hi - lo;
-    let dims: [usize; 3] =
-        std::array::from_fn(|k| ((len[k] / cell).floor() as usize).clamp(1, 1024));
+    let dims = super::domain::grid_dims(len, cell, (4 * n).clamp(64, 1 << 22));
     let inv = DVec3::new(
         dims[0] as f64 / len.x,
         dims[1] as f64 / len.y,

@@ -136,3 +136,37 @@ duration = 0.001
         w.step().unwrap();
     }
 }
+
+#[test]
+fn tiny_grains_in_a_huge_box_do_not_exhaust_memory() {
+    // 1e5 diameters per edge would be a 1e15-cell grid without the cap.
+    let text = r#"
+name = "sparse"
+[material]
+density = 1000.0
+youngs_modulus = 1.0e8
+poisson_ratio = 0.15
+restitution = 0.9
+friction = 0.5
+[domain]
+size = [10.0, 10.0, 10.0]
+periodic = [true, true, true]
+[grains.generate]
+count = 50
+diameter = 0.0001
+diameter_is = "small"
+seed = 3
+speed = 0.01
+[time]
+duration = 0.0
+"#;
+    let b = Scene::parse(text, "sparse.toml")
+        .unwrap()
+        .build("sparse.toml")
+        .unwrap();
+    let mut w = b.world;
+    for _ in 0..10 {
+        w.step().unwrap();
+    }
+    assert_eq!(w.n_free, 50);
+}
