@@ -208,14 +208,7 @@ pub fn contact_energy(w: &World) -> f64 {
         for i in 0..w.n_free {
             let (d, _) = plane.overlap(w.pos[i], w.radius[i]);
             if d > 0.0 {
-                let mat = if plane.rigid {
-                    Material {
-                        youngs_modulus: f64::INFINITY,
-                        ..w.material
-                    }
-                } else {
-                    w.material
-                };
+                let mat = plane.material(&w.material);
                 let pp = pair_params(
                     w.radius[i],
                     f64::INFINITY,

@@ -105,6 +105,19 @@ pub struct PlaneWall {
 }
 
 impl PlaneWall {
+    /// The wall's material for a grain of material `grain`: the same one, or for a rigid plane
+    /// the same with E → ∞ (only the grain's compliance then counts).
+    pub fn material(&self, grain: &super::material::Material) -> super::material::Material {
+        if self.rigid {
+            super::material::Material {
+                youngs_modulus: f64::INFINITY,
+                ..*grain
+            }
+        } else {
+            *grain
+        }
+    }
+
     /// Overlap of a sphere with the plane and the unit normal from the sphere towards the plane.
     #[inline]
     pub fn overlap(&self, center: DVec3, radius: f64) -> (f64, DVec3) {

@@ -576,10 +576,6 @@ impl World {
         let n = self.n_free;
         let np = self.planes.len();
         let m = self.material;
-        let rigid = Material {
-            youngs_modulus: f64::INFINITY,
-            ..m
-        };
         let dt = self.dt;
         let planes = &self.planes;
         let (pos, vel, omega, radius, mass) =
@@ -593,7 +589,7 @@ impl World {
                     }
                     continue;
                 }
-                let wall_material = if plane.rigid { rigid } else { m };
+                let wall_material = plane.material(&m);
                 let p = pair_params(
                     radius[i],
                     f64::INFINITY,
