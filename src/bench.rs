@@ -184,26 +184,31 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
     time_threads("shear", &w, steps, None)
 }
 
+/// Best of five wall times (s) of `f` on a pool of `threads` threads.
+fn best_of_5(threads: usize, f: impl Fn() -> Result<()> + Sync) -> Result<f64> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    pool.install(|| {
+        let mut best = f64::INFINITY;
+        for _ in 0..5 {
+            let t0 = Instant::now();
+            f()?;
+            best = best.min(t0.elapsed().as_secs_f64());
+        }
+        Ok(best)
+    })
+}
+
 fn tess_bench(grains: usize) -> Result<()> {
+    let filters = crate::tess::Filters::default();
     // The seed's own case when a paper run exists: x, y periodic, z bounded, plates included.
     if let Ok(s) = crate::run::resume(Path::new("out/paper/checkpoint.bin")) {
         let snap = s.snapshot();
         for threads in [1usize, 2] {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()?;
-            let best = pool.install(|| -> Result<f64> {
-                let mut best = f64::INFINITY;
-                for _ in 0..5 {
-                    let t0 = Instant::now();
-                    let t = crate::analysis::grain::tessellation(
-                        &snap,
-                        &crate::tess::Filters::default(),
-                    )?;
-                    best = best.min(t0.elapsed().as_secs_f64());
-                    std::hint::black_box(t);
-                }
-                Ok(best)
+            let best = best_of_5(threads, || {
+                std::hint::black_box(crate::analysis::grain::tessellation(&snap, &filters)?);
+                Ok(())
             })?;
             println!(
                 "tess: paper cell ({} spheres, x/y periodic, z bounded, plates included), {threads} thread(s): best of 5 {:.1} ms",
@@ -222,18 +227,9 @@ fn tess_bench(grains: usize) -> Result<()> {
         periodic: w.domain.periodic,
     };
     for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()?;
-        let best = pool.install(|| -> Result<f64> {
-            let mut best = f64::INFINITY;
-            for _ in 0..5 {
-                let t0 = Instant::now();
-                let t = crate::tess::tessellate(&input, &crate::tess::Filters::default())?;
-                best = best.min(t0.elapsed().as_secs_f64());
-                std::hint::black_box(t);
-            }
-            Ok(best)
+        let best = best_of_5(threads, || {
+            std::hint::black_box(crate::tess::tessellate(&input, &filters)?);
+            Ok(())
         })?;
         println!(
             "tess: {} cells, {threads} thread(s): best of 5 {:.1} ms",

@@ -24,12 +24,29 @@ pub struct PairOut {
     pub tj: DVec3,
 }
 
-/// What the force stage measured in one chunk of pairs, reduced in chunk order.
+/// What the force stage measured over some pairs.
 #[derive(Clone, Copy, Debug, Default)]
 struct ChunkStats {
     max_ratio: f64,
     worst_pair: usize,
     contacts: usize,
+}
+
+impl ChunkStats {
+    /// Associative and commutative (ties go to the lower pair index), so a parallel reduce
+    /// gives the same result whatever the thread count.
+    fn merge(a: ChunkStats, b: ChunkStats) -> ChunkStats {
+        let (max_ratio, worst_pair) = match a.max_ratio.total_cmp(&b.max_ratio) {
+            std::cmp::Ordering::Greater => (a.max_ratio, a.worst_pair),
+            std::cmp::Ordering::Less => (b.max_ratio, b.worst_pair),
+            std::cmp::Ordering::Equal => (a.max_ratio, a.worst_pair.min(b.worst_pair)),
+        };
+        ChunkStats {
+            max_ratio,
+            worst_pair,
+            contacts: a.contacts + b.contacts,
+        }
+    }
 }
 
 /// How a sphere moves: integrated, or carried by plate k.
@@ -230,7 +247,8 @@ impl World {
         let have_ref = reference.len() == self.pos.len();
         let (force, torque, inv_mass, inv_inertia) =
             (&self.force, &self.torque, &self.inv_mass, &self.inv_inertia);
-        let parts: Vec<f64> = self.pos[..n]
+        // Max is order-independent, so a rayon reduce stays deterministic and allocates nothing.
+        self.pos[..n]
             .par_chunks_mut(CHUNK)
             .zip(self.vel[..n].par_chunks_mut(CHUNK))
             .zip(self.omega[..n].par_chunks_mut(CHUNK))
@@ -252,8 +270,7 @@ impl World {
                 }
                 worst
             })
-            .collect();
-        parts.into_iter().fold(0.0, f64::max)
+            .reduce(|| 0.0, f64::max)
     }
 
     /// Second half kick (used when plane walls add forces after the gather).
@@ -454,7 +471,7 @@ impl World {
         };
         let pairs = &self.nlist.pairs;
         let params = &self.pair_params;
-        let chunks: Vec<ChunkStats> = if self.tangential {
+        let stats: ChunkStats = if self.tangential {
             self.pair_out
                 .par_chunks_mut(CHUNK)
                 .zip(self.pair_touch.par_chunks_mut(CHUNK))
@@ -480,7 +497,7 @@ impl World {
                     }
                     st
                 })
-                .collect()
+                .reduce(ChunkStats::default, ChunkStats::merge)
         } else {
             self.pair_out
                 .par_chunks_mut(CHUNK)
@@ -501,16 +518,8 @@ impl World {
                     }
                     st
                 })
-                .collect()
+                .reduce(ChunkStats::default, ChunkStats::merge)
         };
-        let mut stats = ChunkStats::default();
-        for c in chunks {
-            stats.contacts += c.contacts;
-            if c.max_ratio > stats.max_ratio {
-                stats.max_ratio = c.max_ratio;
-                stats.worst_pair = c.worst_pair;
-            }
-        }
         self.last_contacts = stats.contacts;
 
         // Gather: each grain sums its pairs in list order, so the sum never depends on threads.

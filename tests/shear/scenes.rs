@@ -103,9 +103,11 @@ fn a_frictionless_scene_keeps_no_tangential_history_and_no_rotation() {
     assert!(b.world.springs.is_empty());
 }
 
-#[test]
-fn a_periodic_box_has_no_walls() {
-    let text = r#"
+/// A fully periodic granular gas of the seed material: box edge, grain count, small diameter,
+/// r.m.s. speed.
+fn periodic_gas(edge: f64, count: usize, diameter: f64, speed: f64) -> fivefold::dem::World {
+    let text = format!(
+        r#"
 name = "gas"
 [material]
 density = 1000.0
@@ -114,24 +116,30 @@ poisson_ratio = 0.15
 restitution = 0.9
 friction = 0.5
 [domain]
-size = [0.1, 0.1, 0.1]
+size = [{edge}, {edge}, {edge}]
 periodic = [true, true, true]
 [grains.generate]
-count = 300
-diameter = 0.007
+count = {count}
+diameter = {diameter}
 diameter_is = "small"
 size_ratio = 1.3
 seed = 4
-speed = 0.5
+speed = {speed}
 [time]
 duration = 0.001
-"#;
-    let b = Scene::parse(text, "gas.toml")
+"#
+    );
+    Scene::parse(&text, "gas.toml")
         .unwrap()
         .build("gas.toml")
-        .unwrap();
-    assert!(b.world.plates.is_empty() && b.world.planes.is_empty());
-    let mut w = b.world;
+        .unwrap()
+        .world
+}
+
+#[test]
+fn a_periodic_box_has_no_walls() {
+    let mut w = periodic_gas(0.1, 300, 0.007, 0.5);
+    assert!(w.plates.is_empty() && w.planes.is_empty());
     for _ in 0..50 {
         w.step().unwrap();
     }
@@ -140,31 +148,7 @@ duration = 0.001
 #[test]
 fn tiny_grains_in_a_huge_box_do_not_exhaust_memory() {
     // 1e5 diameters per edge would be a 1e15-cell grid without the cap.
-    let text = r#"
-name = "sparse"
-[material]
-density = 1000.0
-youngs_modulus = 1.0e8
-poisson_ratio = 0.15
-restitution = 0.9
-friction = 0.5
-[domain]
-size = [10.0, 10.0, 10.0]
-periodic = [true, true, true]
-[grains.generate]
-count = 50
-diameter = 0.0001
-diameter_is = "small"
-seed = 3
-speed = 0.01
-[time]
-duration = 0.0
-"#;
-    let b = Scene::parse(text, "sparse.toml")
-        .unwrap()
-        .build("sparse.toml")
-        .unwrap();
-    let mut w = b.world;
+    let mut w = periodic_gas(10.0, 50, 0.0001, 0.01);
     for _ in 0..10 {
         w.step().unwrap();
     }
