@@ -43,6 +43,7 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
             for _ in 0..20 {
                 w.step()?;
             }
+            crate::dem::world::prof_report();
             let builds0 = w.nlist.builds;
             let t0 = Instant::now();
             for k in 0..steps {
@@ -62,6 +63,7 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
                 w.nlist.builds - builds0,
                 2.0 * w.last_contacts as f64 / w.n_free as f64
             );
+            crate::dem::world::prof_report();
             Ok((rate, w))
         })?;
         finals.push((rate, w));

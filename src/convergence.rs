@@ -197,7 +197,7 @@ pub fn contact_energy(w: &World) -> f64 {
         let (i, j) = (p.i as usize, p.j as usize);
         let d = w.radius[i] + w.radius[j] - w.domain.delta(w.pos[i], w.pos[j]).length();
         if d > 0.0 {
-            let pp = &w.pair_params[k];
+            let pp = &w.params_of(k);
             e += normal_elastic_energy(pp, d)
                 + w.springs
                     .get(k)

@@ -71,7 +71,7 @@ impl Snapshot {
             }
             let normal = branch / dist;
             let f = w.pair_force(k);
-            let params = &w.pair_params[k];
+            let params = &w.params_of(k);
             let spring = w.springs.get(k).copied().unwrap_or(DVec3::ZERO);
             contacts.push(Contact {
                 i: p.i,

@@ -1,5 +1,6 @@
 //! The discrete-element engine: pure contact law, neighbour search, walls, integration.
 
+pub mod blocks;
 pub mod contact;
 pub mod domain;
 pub mod material;

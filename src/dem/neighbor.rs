@@ -1,5 +1,4 @@
-//! Cell-list Verlet neighbour list with skin: a half list (i < j) stored row by row (CSR), plus
-//! the transposed index so that forces can be gathered per grain in a fixed order.
+//! Cell-list Verlet neighbour list with skin: a half list (i < j) stored row by row (CSR).
 
 use super::domain::Domain;
 use glam::DVec3;
@@ -27,9 +26,6 @@ pub struct NeighborList {
     pub pairs: Vec<Pair>,
     /// `pairs[row_start[i]..row_start[i+1]]` have first index i.
     pub row_start: Vec<u32>,
-    /// Pair indices in which the grain is the second member, grouped per grain.
-    pub incoming_start: Vec<u32>,
-    pub incoming: Vec<u32>,
     /// Positions when the list was built (displacement test).
     pub reference: Vec<DVec3>,
     pub builds: u64,
@@ -279,23 +275,6 @@ impl NeighborList {
                 i += 1;
             }
         }
-        // Transposed index: for each grain, the pairs in which it is j, in pair order.
-        self.incoming_start.clear();
-        self.incoming_start.resize(n + 1, 0);
-        for p in &self.pairs {
-            self.incoming_start[p.j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            self.incoming_start[k + 1] += self.incoming_start[k];
-        }
-        let mut fill = self.incoming_start.clone();
-        self.incoming.clear();
-        self.incoming.resize(self.pairs.len(), 0);
-        for (k, p) in self.pairs.iter().enumerate() {
-            let slot = &mut fill[p.j as usize];
-            self.incoming[*slot as usize] = k as u32;
-            *slot += 1;
-        }
         self.reference.clear();
         self.reference.extend_from_slice(pos);
         self.builds += 1;
@@ -361,12 +340,6 @@ mod tests {
             let d = pos[j] - pos[i] + nl.shifts[p.image as usize];
             assert!((d - domain.delta(pos[i], pos[j])).length() < 1e-12);
         }
-        // Transposed index covers every pair exactly once.
-        let mut seen = vec![0; nl.pairs.len()];
-        for &k in &nl.incoming {
-            seen[k as usize] += 1;
-        }
-        assert!(seen.iter().all(|&c| c == 1));
         assert_eq!(nl.find(brute[3].0 as usize, brute[3].1), Some(3));
     }
 }

@@ -1,6 +1,7 @@
 //! The world: grain state as arrays, and the step as a short pipeline
 //! (kick → drift → walls → neighbours → forces → servo → kick → checks).
 
+use super::blocks::{MERGE_CHUNK, PairBlocks};
 use super::contact::{PairParams, contact_arm, contact_force, pair_params};
 use super::domain::Domain;
 use super::material::{Material, sphere_inertia, sphere_mass};
@@ -84,7 +85,18 @@ pub struct World {
     /// Tangential springs of grain–plane contacts, `planes.len()` per grain (empty if μ = 0).
     pub plane_springs: Vec<DVec3>,
     pub nlist: NeighborList,
-    pub pair_params: Vec<PairParams>,
+    /// Contact constants per pair, used only when the spheres come in too many kinds for
+    /// `kind_table` (recomputed from radii and masses, never stored).
+    #[serde(skip)]
+    pair_params: Vec<PairParams>,
+    /// Kind of each sphere: index of its (radius, mass) among the distinct ones.
+    #[serde(skip)]
+    kinds: Vec<u8>,
+    /// Contact constants of kinds a and b at `a * n_kinds + b` (empty: per-pair constants).
+    #[serde(skip)]
+    kind_table: Vec<PairParams>,
+    #[serde(skip)]
+    n_kinds: usize,
     /// Tangential spring per neighbour pair (empty if μ = 0).
     pub springs: Vec<DVec3>,
     pub step: u64,
@@ -92,12 +104,18 @@ pub struct World {
     pub limits: Limits,
     /// Rayleigh time of the smallest grain, for messages.
     pub rayleigh_time: f64,
+    /// Force on the first grain of each pair at the last evaluation (read by snapshots).
     #[serde(skip)]
-    pair_out: Vec<PairOut>,
-    /// 1 where the pair touched at the last force evaluation: non-touching pairs (about half of
-    /// the list) write and are read as one byte instead of a whole `PairOut`.
+    pair_f: Vec<DVec3>,
+    /// 1 where the pair touched at the last force evaluation.
     #[serde(skip)]
     pair_touch: Vec<u8>,
+    /// How the pair list is cut into blocks that scatter into their own accumulators.
+    #[serde(skip)]
+    blocks: PairBlocks,
+    /// Block accumulators: force and torque per slot.
+    #[serde(skip)]
+    acc: Vec<[DVec3; 2]>,
     #[serde(skip)]
     pub last_contacts: usize,
 }
@@ -130,13 +148,18 @@ impl World {
             plane_springs: vec![],
             nlist: NeighborList::new(skin),
             pair_params: vec![],
+            kinds: vec![],
+            kind_table: vec![],
+            n_kinds: 0,
             springs: vec![],
             step: 0,
             time: 0.0,
             limits: Limits::default(),
             rayleigh_time: f64::INFINITY,
-            pair_out: vec![],
+            pair_f: vec![],
             pair_touch: vec![],
+            blocks: PairBlocks::default(),
+            acc: vec![],
             last_contacts: 0,
         }
     }
@@ -214,10 +237,14 @@ impl World {
 
     /// One velocity-Verlet step.
     pub fn step(&mut self) -> Result<(), BlowUp> {
+        let t0 = std::time::Instant::now();
         let moved = self.kick_drift().max(self.move_plates());
+        prof(0, t0);
+        let t0 = std::time::Instant::now();
         if moved > (0.5 * self.nlist.skin).powi(2) || self.nlist.reference.len() != self.pos.len() {
             self.rebuild_neighbors();
         }
+        prof(1, t0);
         // The second half kick is fused into the gather when no plane adds forces afterwards.
         let fused = self.planes.is_empty();
         let stats = self.force_stage(fused);
@@ -352,17 +379,7 @@ impl World {
             .build(&self.domain, &self.pos, &self.radius, |i, j| {
                 body[i] == Body::Free || body[j] == Body::Free
             });
-        let m = &self.material;
-        let (radius, mass) = (&self.radius, &self.mass);
-        self.pair_params = self
-            .nlist
-            .pairs
-            .par_iter()
-            .map(|p| {
-                let (i, j) = (p.i as usize, p.j as usize);
-                pair_params(radius[i], radius[j], mass[i], mass[j], m, m)
-            })
-            .collect();
+        self.refresh_params();
         if let Some((old_pairs, old_rows, old_springs)) = old {
             let find = |i: usize, j: u32| -> Option<usize> {
                 if i + 1 >= old_rows.len() {
@@ -391,11 +408,108 @@ impl World {
                 })
                 .collect();
         }
-        self.pair_out.clear();
-        self.pair_out
-            .resize(self.nlist.pairs.len(), PairOut::default());
+        // Surviving springs sit at new indices: let the next evaluation check them all.
         self.pair_touch.clear();
-        self.pair_touch.resize(self.nlist.pairs.len(), 0);
+        self.pair_touch.resize(self.nlist.pairs.len(), 1);
+        self.fit_scratch();
+    }
+
+    /// Contact constants for the current spheres and pairs. A bi-disperse packing with its
+    /// plates has four kinds of sphere, so a 4 × 4 table replaces 40 bytes per pair; the table
+    /// entries come from the same function with the same inputs, so forces are bitwise the same.
+    fn refresh_params(&mut self) {
+        const MAX_KINDS: usize = 16;
+        let mut reps: Vec<(f64, f64)> = Vec::new();
+        self.kinds.clear();
+        for (&r, &m) in self.radius.iter().zip(&self.mass) {
+            let k = match reps
+                .iter()
+                .position(|&(a, b)| a.to_bits() == r.to_bits() && b.to_bits() == m.to_bits())
+            {
+                Some(k) => k,
+                None if reps.len() < MAX_KINDS => {
+                    reps.push((r, m));
+                    reps.len() - 1
+                }
+                None => {
+                    reps.clear();
+                    break;
+                }
+            };
+            self.kinds.push(k as u8);
+        }
+        let mat = &self.material;
+        if !reps.is_empty() || self.radius.is_empty() {
+            self.n_kinds = reps.len();
+            self.kind_table = reps
+                .iter()
+                .flat_map(|&(ra, ma)| {
+                    reps.iter()
+                        .map(move |&(rb, mb)| pair_params(ra, rb, ma, mb, mat, mat))
+                })
+                .collect();
+            self.pair_params.clear();
+        } else {
+            self.kinds.clear();
+            self.kind_table.clear();
+            self.n_kinds = 0;
+            let (radius, mass) = (&self.radius, &self.mass);
+            self.pair_params = self
+                .nlist
+                .pairs
+                .par_iter()
+                .map(|p| {
+                    let (i, j) = (p.i as usize, p.j as usize);
+                    pair_params(radius[i], radius[j], mass[i], mass[j], mat, mat)
+                })
+                .collect();
+        }
+    }
+
+    /// Whether the contact constants describe the current spheres and pairs.
+    fn params_current(&self) -> bool {
+        if self.kind_table.is_empty() {
+            self.pair_params.len() == self.nlist.pairs.len() && self.kinds.is_empty()
+        } else {
+            self.kinds.len() == self.pos.len()
+        }
+    }
+
+    /// Contact constants of neighbour pair k.
+    pub fn params_of(&self, k: usize) -> PairParams {
+        let p = self.nlist.pairs[k];
+        self.params_source().get(p.i as usize, p.j as usize, k)
+    }
+
+    fn params_source(&self) -> ParamSource<'_> {
+        ParamSource::new(
+            &self.pair_params,
+            &self.kinds,
+            &self.kind_table,
+            self.n_kinds,
+        )
+    }
+
+    /// Sizes the per-pair scratch and the block plan to the current neighbour list.
+    fn fit_scratch(&mut self) {
+        if !self.params_current() {
+            self.refresh_params();
+        }
+        let np = self.nlist.pairs.len();
+        if self.pair_f.len() != np {
+            self.pair_f.clear();
+            self.pair_f.resize(np, DVec3::ZERO);
+        }
+        if self.pair_touch.len() != np {
+            // Unknown history: 1 makes the next evaluation look at every spring.
+            self.pair_touch.clear();
+            self.pair_touch.resize(np, 1);
+        }
+        if !self.blocks.is_current(&self.nlist, self.pos.len()) {
+            self.blocks = PairBlocks::build(&self.nlist, self.pos.len());
+            self.acc.clear();
+            self.acc.resize(self.blocks.slots(), [DVec3::ZERO; 2]);
+        }
     }
 
     /// Reorders the free grains by grid cell (plate spheres keep their place). Returns
@@ -451,16 +565,12 @@ impl World {
         self.force_stage(false);
     }
 
-    /// Pair forces, plane forces, gathered per grain in a fixed order; plate totals. With
-    /// `kick`, the grains' second half kick is applied as each grain's force is gathered.
+    /// Pair forces (each block scattering into its own slots), merged per sphere in block
+    /// order; plane forces; plate totals. With `kick`, the grains' second half kick is applied as
+    /// each grain's force is merged.
     fn force_stage(&mut self, kick: bool) -> ChunkStats {
-        if self.pair_out.len() != self.nlist.pairs.len() {
-            self.pair_out
-                .resize(self.nlist.pairs.len(), PairOut::default());
-        }
-        if self.pair_touch.len() != self.nlist.pairs.len() {
-            self.pair_touch.resize(self.nlist.pairs.len(), 0);
-        }
+        self.fit_scratch();
+        let t0 = std::time::Instant::now();
         let ctx = PairContext {
             shifts: &self.nlist.shifts,
             pos: &self.pos,
@@ -470,104 +580,104 @@ impl World {
             dt: self.dt,
         };
         let pairs = &self.nlist.pairs;
-        let params = &self.pair_params;
-        let stats: ChunkStats = if self.tangential {
-            self.pair_out
-                .par_chunks_mut(CHUNK)
-                .zip(self.pair_touch.par_chunks_mut(CHUNK))
-                .zip(self.springs.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(|(c, ((out, touch), spr))| {
-                    let base = c * CHUNK;
-                    let mut st = ChunkStats::default();
-                    for k in 0..out.len() {
-                        match ctx.eval(
-                            pairs[base + k],
-                            &params[base + k],
-                            Some(&mut spr[k]),
-                            base + k,
-                            &mut st,
-                        ) {
-                            Some(o) => {
-                                out[k] = o;
-                                touch[k] = 1;
-                            }
-                            None => touch[k] = 0,
-                        }
-                    }
-                    st
-                })
-                .reduce(ChunkStats::default, ChunkStats::merge)
-        } else {
-            self.pair_out
-                .par_chunks_mut(CHUNK)
-                .zip(self.pair_touch.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(|(c, (out, touch))| {
-                    let base = c * CHUNK;
-                    let mut st = ChunkStats::default();
-                    for k in 0..out.len() {
-                        match ctx.eval(pairs[base + k], &params[base + k], None, base + k, &mut st)
-                        {
-                            Some(o) => {
-                                out[k] = o;
-                                touch[k] = 1;
-                            }
-                            None => touch[k] = 0,
-                        }
-                    }
-                    st
-                })
-                .reduce(ChunkStats::default, ChunkStats::merge)
-        };
-        self.last_contacts = stats.contacts;
-
-        // Gather: each grain sums its pairs in list order, so the sum never depends on threads.
-        let out = &self.pair_out;
-        let touch = &self.pair_touch;
         let rows = &self.nlist.row_start;
-        let inc_start = &self.nlist.incoming_start;
-        let inc = &self.nlist.incoming;
+        let params = ParamSource::new(
+            &self.pair_params,
+            &self.kinds,
+            &self.kind_table,
+            self.n_kinds,
+        );
+        let plan = &self.blocks;
+        let local_j = &plan.local_j;
+        // Disjoint per-block views of the per-pair and per-slot arrays.
+        let mut work = Vec::with_capacity(plan.blocks());
+        {
+            let mut acc = &mut self.acc[..];
+            let mut pf = &mut self.pair_f[..];
+            let mut touch = &mut self.pair_touch[..];
+            let mut spr = &mut self.springs[..];
+            let tangential = self.tangential;
+            for b in 0..plan.blocks() {
+                let (a, e) = plan.rows(b);
+                let (k0, k1) = (rows[a] as usize, rows[e] as usize);
+                let (s0, s1) = plan.slot_range(b);
+                let (acc_b, rest) = std::mem::take(&mut acc).split_at_mut(s1 - s0);
+                acc = rest;
+                let (pf_b, rest) = std::mem::take(&mut pf).split_at_mut(k1 - k0);
+                pf = rest;
+                let (touch_b, rest) = std::mem::take(&mut touch).split_at_mut(k1 - k0);
+                touch = rest;
+                let spr_b = if tangential {
+                    let (x, rest) = std::mem::take(&mut spr).split_at_mut(k1 - k0);
+                    spr = rest;
+                    Some(x)
+                } else {
+                    None
+                };
+                work.push((a, k0, acc_b, pf_b, touch_b, spr_b));
+            }
+        }
+        let stats = work
+            .into_par_iter()
+            .map(|(a, k0, acc, pf, touch, mut spr)| {
+                acc.fill([DVec3::ZERO; 2]);
+                let mut st = ChunkStats::default();
+                for k in 0..pf.len() {
+                    let g = k0 + k;
+                    let pair = pairs[g];
+                    let spring = spr.as_deref_mut().map(|s| &mut s[k]);
+                    match ctx.eval(pair, &params, spring, touch[k] != 0, g, &mut st) {
+                        Some(o) => {
+                            let (li, lj) = (pair.i as usize - a, local_j[g] as usize);
+                            acc[li][0] += o.f;
+                            acc[li][1] += o.ti;
+                            acc[lj][0] -= o.f;
+                            acc[lj][1] += o.tj;
+                            pf[k] = o.f;
+                            touch[k] = 1;
+                        }
+                        None => touch[k] = 0,
+                    }
+                }
+                st
+            })
+            .reduce(ChunkStats::default, ChunkStats::merge);
+        self.last_contacts = stats.contacts;
+        prof(2, t0);
+        let t0 = std::time::Instant::now();
+
+        // Merge: each sphere sums its slots in ascending block order, whatever the threads.
+        let acc = &self.acc;
         let n_free = self.n_free;
         let h = 0.5 * self.dt;
         let g = self.gravity;
         let rotation = self.rotation;
         let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
         self.force
-            .par_chunks_mut(CHUNK)
-            .zip(self.torque.par_chunks_mut(CHUNK))
-            .zip(self.vel.par_chunks_mut(CHUNK))
-            .zip(self.omega.par_chunks_mut(CHUNK))
+            .par_chunks_mut(MERGE_CHUNK)
+            .zip(self.torque.par_chunks_mut(MERGE_CHUNK))
+            .zip(self.vel.par_chunks_mut(MERGE_CHUNK))
+            .zip(self.omega.par_chunks_mut(MERGE_CHUNK))
             .enumerate()
             .for_each(|(c, (((fs, ts), vs), ws))| {
-                for k in 0..fs.len() {
-                    let i = c * CHUNK + k;
-                    let mut f = DVec3::ZERO;
-                    let mut t = DVec3::ZERO;
-                    let (r0, r1) = (rows[i] as usize, rows[i + 1] as usize);
-                    for (o, &on) in out[r0..r1].iter().zip(&touch[r0..r1]) {
-                        if on != 0 {
-                            f += o.f;
-                            t += o.ti;
-                        }
-                    }
-                    for &p in &inc[inc_start[i] as usize..inc_start[i + 1] as usize] {
-                        if touch[p as usize] != 0 {
-                            let o = &out[p as usize];
-                            f -= o.f;
-                            t += o.tj;
-                        }
-                    }
-                    fs[k] = f;
-                    ts[k] = t;
-                    if kick && i < n_free {
-                        vs[k] += h * (f * inv_mass[i] + g);
+                let base = c * MERGE_CHUNK;
+                fs.fill(DVec3::ZERO);
+                ts.fill(DVec3::ZERO);
+                plan.merge_chunk(c, acc, |i, [f, t]| {
+                    fs[i - base] += f;
+                    ts[i - base] += t;
+                });
+                if kick {
+                    for k in 0..fs.len().min(n_free.saturating_sub(base)) {
+                        let i = base + k;
+                        vs[k] += h * (fs[k] * inv_mass[i] + g);
                         if rotation {
-                            ws[k] += h * t * inv_inertia[i];
+                            ws[k] += h * ts[k] * inv_inertia[i];
                         }
                     }
                 }
             });
+        prof(3, t0);
         if !self.planes.is_empty() {
             self.plane_forces();
         }
@@ -723,15 +833,10 @@ impl World {
         (0..self.n_free).map(|i| self.mass[i] * self.vel[i]).sum()
     }
 
-    /// The pair outputs of the last force evaluation (for snapshots).
-    pub fn pair_outputs(&self) -> &[PairOut] {
-        &self.pair_out
-    }
-
     /// Force on the first grain of pair `k` at the last force evaluation (zero if apart).
     pub fn pair_force(&self, k: usize) -> DVec3 {
-        match (self.pair_touch.get(k), self.pair_out.get(k)) {
-            (Some(&1), Some(o)) => o.f,
+        match (self.pair_touch.get(k), self.pair_f.get(k)) {
+            (Some(&1), Some(f)) => *f,
             _ => DVec3::ZERO,
         }
     }
@@ -739,8 +844,43 @@ impl World {
     /// Restores scratch buffers after deserialisation (checkpoint resume). Pair outputs are
     /// only read by snapshots and are recomputed by the next step.
     pub fn after_load(&mut self) {
-        self.pair_out = vec![PairOut::default(); self.nlist.pairs.len()];
-        self.pair_touch = vec![0; self.nlist.pairs.len()];
+        self.fit_scratch();
+    }
+}
+
+/// Where a pair's contact constants come from.
+#[derive(Clone, Copy)]
+enum ParamSource<'a> {
+    Table {
+        kinds: &'a [u8],
+        table: &'a [PairParams],
+        n: usize,
+    },
+    PerPair(&'a [PairParams]),
+}
+
+impl<'a> ParamSource<'a> {
+    fn new(
+        per_pair: &'a [PairParams],
+        kinds: &'a [u8],
+        table: &'a [PairParams],
+        n: usize,
+    ) -> ParamSource<'a> {
+        if table.is_empty() {
+            ParamSource::PerPair(per_pair)
+        } else {
+            ParamSource::Table { kinds, table, n }
+        }
+    }
+
+    #[inline(always)]
+    fn get(&self, i: usize, j: usize, k: usize) -> PairParams {
+        match *self {
+            ParamSource::Table { kinds, table, n } => {
+                table[kinds[i] as usize * n + kinds[j] as usize]
+            }
+            ParamSource::PerPair(p) => p[k],
+        }
     }
 }
 
@@ -758,8 +898,9 @@ impl PairContext<'_> {
     fn eval(
         &self,
         pair: super::neighbor::Pair,
-        params: &PairParams,
+        params: &ParamSource,
         spring: Option<&mut DVec3>,
+        was_touching: bool,
         index: usize,
         st: &mut ChunkStats,
     ) -> Option<PairOut> {
@@ -773,10 +914,9 @@ impl PairContext<'_> {
         let rsum = ri + rj;
         let dist2 = d.length_squared();
         if dist2 >= rsum * rsum {
-            // Contact open: forget the tangential history (written only if there was one).
-            if let Some(s) = spring
-                && *s != DVec3::ZERO
-            {
+            // Contact open: forget the tangential history. Only a pair that touched at the last
+            // evaluation can hold one, so the others never load their spring.
+            if was_touching && let Some(s) = spring {
                 *s = DVec3::ZERO;
             }
             return None;
@@ -794,12 +934,25 @@ impl PairContext<'_> {
         let ai = contact_arm(ri, overlap);
         let aj = contact_arm(rj, overlap);
         let v_rel = self.vel[i] - self.vel[j] + (ai * self.omega[i] + aj * self.omega[j]).cross(n);
-        let c = contact_force(params, n, overlap, v_rel, spring, self.dt);
+        let p = params.get(i, j, index);
+        let c = contact_force(&p, n, overlap, v_rel, spring, self.dt);
         let g = n.cross(c.tangential);
         Some(PairOut {
             f: c.force,
             ti: ai * g,
             tj: aj * g,
         })
+    }
+}
+
+pub static PROF: [std::sync::atomic::AtomicU64; 8] = [const { std::sync::atomic::AtomicU64::new(0) }; 8];
+fn prof(k: usize, t0: std::time::Instant) {
+    PROF[k].fetch_add(t0.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
+}
+pub fn prof_report() {
+    let names = ["kick_drift+plates", "rebuild", "pairs", "merge"];
+    for (k, n) in names.iter().enumerate() {
+        let v = PROF[k].swap(0, std::sync::atomic::Ordering::Relaxed);
+        eprintln!("  {n}: {:.3} s", v as f64 * 1e-9);
     }
 }

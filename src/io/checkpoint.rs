@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-const MAGIC: &[u8; 8] = b"FIVEFLD1";
+const MAGIC: &[u8; 8] = b"FIVEFLD2";
 
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
