@@ -43,7 +43,7 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
             for _ in 0..20 {
                 w.step()?;
             }
-            crate::dem::world::prof_report();
+            w.stage_times = Default::default();
             let builds0 = w.nlist.builds;
             let t0 = Instant::now();
             for k in 0..steps {
@@ -57,13 +57,22 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
             let wall = t0.elapsed().as_secs_f64();
             let rate = w.len() as f64 * steps as f64 / wall;
             println!(
-                "{label}: {threads} thread(s): {steps} steps of {} spheres in {wall:.2} s → {:.2} M particle-steps/s ({} neighbour rebuilds, {:.1} contacts per grain)",
+                "{label}: {threads} thread(s): {steps} steps of {} spheres in {wall:.2} s → {:.2} M particle-steps/s ({} neighbour rebuilds, {:.1} contacts and {:.1} listed pairs per grain)",
                 w.len(),
                 rate / 1e6,
                 w.nlist.builds - builds0,
-                2.0 * w.last_contacts as f64 / w.n_free as f64
+                2.0 * w.last_contacts as f64 / w.n_free as f64,
+                2.0 * w.nlist.pairs.len() as f64 / w.n_free as f64
             );
-            crate::dem::world::prof_report();
+            let st = w.stage_times;
+            let share = |d: std::time::Duration| 100.0 * d.as_secs_f64() / st.total().as_secs_f64();
+            println!(
+                "{label}: {threads} thread(s): time in pairs {:.0} %, merge {:.0} %, neighbour rebuilds {:.0} %, integration {:.0} %",
+                share(st.pairs),
+                share(st.merge),
+                share(st.neighbors),
+                share(st.integrate)
+            );
             Ok((rate, w))
         })?;
         finals.push((rate, w));

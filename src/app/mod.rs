@@ -615,16 +615,22 @@ impl ExplorerApp {
             ui.label("waiting for the simulation…");
             return;
         };
+        // A plot is a few hundred pixels wide: more points than that only cost frame time.
+        const PLOT_POINTS: usize = 1000;
         let rows = &f.series.rows;
         let series = |g: fn(&crate::run::SeriesRow) -> f64| -> Vec<[f64; 2]> {
-            rows.iter().map(|r| [r.time, g(r)]).collect()
+            rows.sampled(PLOT_POINTS).map(|r| [r.time, g(r)]).collect()
         };
         let vy = self.vy_profile().to_vec();
         let h = (ui.available_height() - 24.0).max(60.0);
         let panels: Vec<(&str, &str, Vec<[f64; 2]>)> = vec![
             ("P_w (Pa)", "t (s)", series(|r| r.p_wall)),
             ("μ_eff", "t (s)", series(|r| r.mu_eff)),
-            ("mean LFFS", "t (s)", f.series.lffs.clone()),
+            (
+                "mean LFFS",
+                "t (s)",
+                f.series.lffs.sampled(PLOT_POINTS).copied().collect(),
+            ),
             ("E_k (J)", "t (s)", series(|r| r.kinetic)),
             ("z (d) vs v_y (m/s)", "v_y", vy),
             ("z (d) vs LFFS", "LFFS", f.series.lffs_profile.clone()),

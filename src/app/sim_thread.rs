@@ -112,12 +112,69 @@ pub enum SimCommand {
     Quit,
 }
 
+/// Append-only list whose clone shares every full chunk, so publishing a frame costs
+/// O(chunks) however long the run has been going.
+#[derive(Clone, Debug)]
+pub struct SharedLog<T> {
+    full: Vec<Arc<[T]>>,
+    tail: Vec<T>,
+}
+
+impl<T> Default for SharedLog<T> {
+    fn default() -> Self {
+        SharedLog {
+            full: Vec::new(),
+            tail: Vec::new(),
+        }
+    }
+}
+
+impl<T: Clone> SharedLog<T> {
+    const CHUNK: usize = 256;
+
+    pub fn push(&mut self, v: T) {
+        self.tail.push(v);
+        if self.tail.len() == Self::CHUNK {
+            self.full.push(Arc::from(std::mem::take(&mut self.tail)));
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.full.len() * Self::CHUNK + self.tail.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn get(&self, k: usize) -> Option<&T> {
+        match self.full.get(k / Self::CHUNK) {
+            Some(c) => c.get(k % Self::CHUNK),
+            None => self.tail.get(k - self.full.len() * Self::CHUNK),
+        }
+    }
+
+    pub fn iter(&self) -> impl Iterator<Item = &T> {
+        self.full.iter().flat_map(|c| c.iter()).chain(&self.tail)
+    }
+
+    /// At most `max` items, evenly spaced, first and last included (what a plot needs).
+    pub fn sampled(&self, max: usize) -> impl Iterator<Item = &T> {
+        let n = self.len();
+        let m = n.min(max.max(2));
+        (0..m).filter_map(move |k| {
+            let idx = if m <= 1 { 0 } else { k * (n - 1) / (m - 1) };
+            self.get(idx)
+        })
+    }
+}
+
 /// Time series the window plots.
 #[derive(Clone, Debug, Default)]
 pub struct Series {
-    pub rows: Vec<SeriesRow>,
+    pub rows: SharedLog<SeriesRow>,
     /// (time s, mean LFFS of the flowing grains).
-    pub lffs: Vec<[f64; 2]>,
+    pub lffs: SharedLog<[f64; 2]>,
     /// Latest LFFS profile: (height above the bottom plate in d, mean LFFS).
     pub lffs_profile: Vec<[f64; 2]>,
 }
@@ -143,6 +200,9 @@ pub struct SimFrame {
     pub pending_reset: bool,
 }
 
+/// Shortest time between two published frames while running (the window draws ≤ 30 frames/s).
+const PUBLISH_INTERVAL: Duration = Duration::from_millis(33);
+
 /// Latest-wins slot: the writer replaces, the reader takes the newest (or nothing new).
 pub struct Latest<T>(Arc<Mutex<Option<Arc<T>>>>);
 
@@ -164,6 +224,10 @@ impl<T> Latest<T> {
     }
     pub fn take(&self) -> Option<Arc<T>> {
         self.0.lock().unwrap_or_else(|e| e.into_inner()).take()
+    }
+    /// Whether a value waits to be taken.
+    pub fn is_full(&self) -> bool {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).is_some()
     }
 }
 
@@ -429,7 +493,9 @@ impl Sim {
             Ok::<(), crate::run::RunError>(())
         }));
         let finished = state.finished;
-        self.series.rows.extend(rows);
+        for r in rows {
+            self.series.rows.push(r);
+        }
         match result {
             Ok(Ok(())) => {}
             Ok(Err(e)) => {
@@ -496,7 +562,11 @@ impl Sim {
     }
 
     fn publish(&mut self, force: bool) {
-        if !force && self.last_publish.elapsed() < Duration::from_millis(15) {
+        // A frame the window has not taken yet would only be replaced: building snapshots
+        // faster than the window draws them costs the simulation time for nothing.
+        if !force
+            && (self.last_publish.elapsed() < PUBLISH_INTERVAL || self.latest.is_full())
+        {
             return;
         }
         let Some(state) = self.state.as_ref() else {

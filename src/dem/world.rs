@@ -11,6 +11,7 @@ use super::walls::{PlaneWall, Plate};
 use glam::DVec3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::time::{Duration, Instant};
 
 /// Fixed work-unit size: results never depend on how rayon splits the work.
 const CHUNK: usize = 1024;
@@ -47,6 +48,26 @@ impl ChunkStats {
             worst_pair,
             contacts: a.contacts + b.contacts,
         }
+    }
+}
+
+/// Wall time spent in each stage of the step since the world was made or last reset (for
+/// benchmarks and profiles; never part of the state).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StageTimes {
+    /// Kicks, drift, plate motion and servo.
+    pub integrate: Duration,
+    /// Neighbour-list rebuilds (with grain sorting and spring transfer).
+    pub neighbors: Duration,
+    /// The pair loop (contact law and scatter into block slots).
+    pub pairs: Duration,
+    /// Merging slots per sphere (with the fused half kick), plane walls, plate totals.
+    pub merge: Duration,
+}
+
+impl StageTimes {
+    pub fn total(&self) -> Duration {
+        self.integrate + self.neighbors + self.pairs + self.merge
     }
 }
 
@@ -118,6 +139,8 @@ pub struct World {
     acc: Vec<[DVec3; 2]>,
     #[serde(skip)]
     pub last_contacts: usize,
+    #[serde(skip)]
+    pub stage_times: StageTimes,
 }
 
 impl World {
@@ -161,6 +184,7 @@ impl World {
             blocks: PairBlocks::default(),
             acc: vec![],
             last_contacts: 0,
+            stage_times: StageTimes::default(),
         }
     }
 
@@ -237,23 +261,26 @@ impl World {
 
     /// One velocity-Verlet step.
     pub fn step(&mut self) -> Result<(), BlowUp> {
-        let t0 = std::time::Instant::now();
+        let t0 = Instant::now();
         let moved = self.kick_drift().max(self.move_plates());
-        prof(0, t0);
-        let t0 = std::time::Instant::now();
+        let t1 = Instant::now();
         if moved > (0.5 * self.nlist.skin).powi(2) || self.nlist.reference.len() != self.pos.len() {
             self.rebuild_neighbors();
         }
-        prof(1, t0);
-        // The second half kick is fused into the gather when no plane adds forces afterwards.
+        let t2 = Instant::now();
+        self.stage_times.integrate += t1 - t0;
+        self.stage_times.neighbors += t2 - t1;
+        // The second half kick is fused into the merge when no plane adds forces afterwards.
         let fused = self.planes.is_empty();
         let stats = self.force_stage(fused);
+        let t3 = Instant::now();
         for plate in &mut self.plates {
             plate.apply_servo();
         }
         if !fused {
             self.kick();
         }
+        self.stage_times.integrate += t3.elapsed();
         self.step += 1;
         self.time += self.dt;
         if self.step.is_multiple_of(self.limits.check_interval.max(1)) {
@@ -570,7 +597,7 @@ impl World {
     /// each grain's force is merged.
     fn force_stage(&mut self, kick: bool) -> ChunkStats {
         self.fit_scratch();
-        let t0 = std::time::Instant::now();
+        let t0 = Instant::now();
         let ctx = PairContext {
             shifts: &self.nlist.shifts,
             pos: &self.pos,
@@ -643,8 +670,8 @@ impl World {
             })
             .reduce(ChunkStats::default, ChunkStats::merge);
         self.last_contacts = stats.contacts;
-        prof(2, t0);
-        let t0 = std::time::Instant::now();
+        let t1 = Instant::now();
+        self.stage_times.pairs += t1 - t0;
 
         // Merge: each sphere sums its slots in ascending block order, whatever the threads.
         let acc = &self.acc;
@@ -677,7 +704,6 @@ impl World {
                     }
                 }
             });
-        prof(3, t0);
         if !self.planes.is_empty() {
             self.plane_forces();
         }
@@ -687,6 +713,7 @@ impl World {
                 .copied()
                 .sum();
         }
+        self.stage_times.merge += t1.elapsed();
         stats
     }
 
@@ -942,17 +969,5 @@ impl PairContext<'_> {
             ti: ai * g,
             tj: aj * g,
         })
-    }
-}
-
-pub static PROF: [std::sync::atomic::AtomicU64; 8] = [const { std::sync::atomic::AtomicU64::new(0) }; 8];
-fn prof(k: usize, t0: std::time::Instant) {
-    PROF[k].fetch_add(t0.elapsed().as_nanos() as u64, std::sync::atomic::Ordering::Relaxed);
-}
-pub fn prof_report() {
-    let names = ["kick_drift+plates", "rebuild", "pairs", "merge"];
-    for (k, n) in names.iter().enumerate() {
-        let v = PROF[k].swap(0, std::sync::atomic::Ordering::Relaxed);
-        eprintln!("  {n}: {:.3} s", v as f64 * 1e-9);
     }
 }
