@@ -19,6 +19,7 @@ use egui_plot::{Line, Plot};
 use sim_thread::{Param, SimCommand, SimFrame, SimHandle};
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Duration;
 use std::time::Instant;
 
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -69,15 +70,14 @@ pub fn run_gui(args: GuiArgs) -> Result<()> {
             .wait_for(std::time::Duration::from_secs(600), |_| true)
             .ok_or_else(|| anyhow::anyhow!("the simulation thread published nothing"))?;
         let s0 = f0.snapshot.step;
+        // Nobody takes frames while it runs, as with no window: the simulation alone.
         sim.send(SimCommand::Run);
         let t0 = Instant::now();
-        let mut last = f0;
-        while t0.elapsed().as_secs_f64() < secs {
-            if let Some(f) = sim.take() {
-                last = f;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(5));
-        }
+        std::thread::sleep(Duration::from_secs_f64(secs));
+        sim.send(SimCommand::Pause);
+        let last = sim
+            .wait_for(Duration::from_secs(60), |f| !f.running)
+            .ok_or_else(|| anyhow::anyhow!("the simulation thread did not pause"))?;
         let el = t0.elapsed().as_secs_f64();
         let steps = last.snapshot.step - s0;
         println!(
@@ -142,8 +142,22 @@ fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> wgpu::TextureView {
         .create_view(&wgpu::TextureViewDescriptor::default())
 }
 
+/// Pictures per second of the 3-D view while the simulation runs (default).
+pub const DEFAULT_VIEW_RATE: f32 = 5.0;
+/// After the camera last moved, the view renders at half resolution for this long.
+const INTERACTIVE: Duration = Duration::from_millis(300);
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum BenchPhase {
+    /// The window as a user leaves it: pictures at `view_rate`.
+    Watch,
+    /// The camera orbits every frame, repainting as fast as the window can.
+    Orbit,
+}
+
 struct Bench {
     seconds: f64,
+    phase: BenchPhase,
     start: Option<(Instant, u64)>,
     frames: u64,
 }
@@ -151,8 +165,17 @@ struct Bench {
 /// The explorer window's state.
 pub struct ExplorerApp {
     sim: SimHandle,
-    /// Newest frame from the simulation thread.
+    /// Newest frame from the simulation thread (status, plots).
     pub frame: Option<Arc<SimFrame>>,
+    /// The snapshot the 3-D view shows, picks in and inspects: the newest one, but while the
+    /// simulation runs at most `view_rate` times a second (each new picture costs a
+    /// tessellation and a render that would otherwise take the simulation's cores).
+    shown: Option<Arc<Snapshot>>,
+    shown_at: Instant,
+    /// New pictures per second while running.
+    pub view_rate: f32,
+    /// When the user (or the benchmark) last moved the camera.
+    camera_moved_at: Instant,
     pub opts: ViewOptions,
     /// Slab settings kept while the slab is off.
     pub slab_on: bool,
@@ -165,8 +188,8 @@ pub struct ExplorerApp {
     pub auto_camera: bool,
     gpu: Option<GpuView>,
     rendered: Option<(u64, ViewOptions, Camera, (u32, u32))>,
-    /// Picked sphere (index into the snapshot).
-    pub picked: Option<usize>,
+    /// Picked sphere's id (grains are renumbered as they move; ids stay).
+    picked: Option<u32>,
     picked_fields: Option<(u64, GrainFields)>,
     vy_profile: (u64, Vec<[f64; 2]>),
     pub status: String,
@@ -192,6 +215,9 @@ impl ExplorerApp {
         ExplorerApp {
             sim,
             frame: None,
+            shown: None,
+            shown_at: Instant::now(),
+            view_rate: DEFAULT_VIEW_RATE,
             opts: ViewOptions {
                 show_strong: true,
                 ..ViewOptions::default()
@@ -220,9 +246,11 @@ impl ExplorerApp {
             fps: (Instant::now(), 0, 0.0),
             bench: args.bench_seconds.map(|seconds| Bench {
                 seconds,
+                phase: BenchPhase::Watch,
                 start: None,
                 frames: 0,
             }),
+            camera_moved_at: Instant::now() - INTERACTIVE,
             screenshot_renderer: None,
         }
     }
@@ -239,14 +267,44 @@ impl ExplorerApp {
                     self.params = Param::ALL.iter().map(|p| (*p, p.get(&f.scene))).collect();
                 }
                 self.frame = Some(f);
+                self.update_shown();
                 true
             }
-            None => false,
+            None => {
+                self.update_shown();
+                false
+            }
         }
     }
 
+    /// Moves the view to the newest snapshot when it is due: at once while paused (a single
+    /// step must show), otherwise at most `view_rate` times a second.
+    fn update_shown(&mut self) {
+        let Some(f) = &self.frame else {
+            return;
+        };
+        let newer = self
+            .shown
+            .as_ref()
+            .is_none_or(|s| !Arc::ptr_eq(s, &f.snapshot));
+        let due = !f.running
+            || self.shown.is_none()
+            || self.shown_at.elapsed().as_secs_f32() * self.view_rate.max(0.1) >= 1.0;
+        if newer && due {
+            self.shown = Some(f.snapshot.clone());
+            self.shown_at = Instant::now();
+        }
+    }
+
+    /// The snapshot the view shows.
     pub fn snapshot(&self) -> Option<&Arc<Snapshot>> {
-        self.frame.as_ref().map(|f| &f.snapshot)
+        self.shown.as_ref()
+    }
+
+    /// Index of the picked sphere in the shown snapshot.
+    pub fn picked_index(&self) -> Option<usize> {
+        let (id, s) = (self.picked?, self.shown.as_ref()?);
+        s.ids.iter().position(|&x| x == id)
     }
 
     /// The view options in effect (slab and range from their controls).
@@ -260,7 +318,7 @@ impl ExplorerApp {
 
     /// The view of the current snapshot (rebuilt when the snapshot or the options change).
     pub fn current_view(&mut self) -> Option<&ViewData> {
-        let s = self.frame.as_ref()?.snapshot.clone();
+        let s = self.shown.clone()?;
         let opts = self.effective_options();
         let stale = match &self.view {
             Some((step, o, _)) => *step != s.step || *o != opts,
@@ -279,20 +337,30 @@ impl ExplorerApp {
         self.view.as_ref().map(|v| &v.2)
     }
 
+    /// Whether a newer snapshot waits for its turn in the view.
+    fn shown_behind(&self) -> bool {
+        match (&self.frame, &self.shown) {
+            (Some(f), Some(s)) => !Arc::ptr_eq(&f.snapshot, s),
+            (Some(_), None) => true,
+            _ => false,
+        }
+    }
+
     /// Picks the sphere under normalised device coordinates of the 3-D view.
     pub fn pick_at(&mut self, ndc: (f32, f32), aspect: f32) -> Option<usize> {
-        let s = self.frame.as_ref()?.snapshot.clone();
+        let s = self.shown.clone()?;
         let (o, d) = camera_ray(&self.camera, aspect, ndc.0, ndc.1);
-        self.picked = pick(&s, &self.effective_options(), o, d);
-        self.picked
+        let k = pick(&s, &self.effective_options(), o, d);
+        self.picked = k.map(|k| s.ids[k]);
+        k
     }
 
     /// Inspector lines of the picked sphere.
     pub fn inspector(&mut self) -> Vec<(String, String)> {
-        let (Some(i), Some(f)) = (self.picked, self.frame.clone()) else {
+        let (Some(i), Some(s)) = (self.picked_index(), self.shown.clone()) else {
             return vec![];
         };
-        let s = &f.snapshot;
+        let s = &s;
         if i >= s.len() {
             return vec![];
         }
@@ -372,10 +440,21 @@ impl ExplorerApp {
                 None => {}
                 Some((t0, s0)) => {
                     b.frames += 1;
+                    if b.phase == BenchPhase::Orbit {
+                        self.camera.orbit(0.02, 0.0);
+                        self.auto_camera = false;
+                        self.camera_moved_at = Instant::now();
+                    }
                     let el = t0.elapsed().as_secs_f64();
                     if el >= b.seconds {
+                        let what = match b.phase {
+                            BenchPhase::Watch => {
+                                format!("watching ({:.0} pictures/s)", self.view_rate)
+                            }
+                            BenchPhase::Orbit => "orbiting the camera every frame".to_string(),
+                        };
                         println!(
-                            "window: {} frames in {el:.2} s = {:.1} frames/s; simulation {:.1} steps/s ({} grains, view {}×{} px)",
+                            "window, {what}: {} frames in {el:.2} s = {:.1} frames/s; simulation {:.1} steps/s ({} grains, view {}×{} px)",
                             b.frames,
                             b.frames as f64 / el,
                             (f.snapshot.step - s0) as f64 / el,
@@ -383,23 +462,35 @@ impl ExplorerApp {
                             self.view_size.x as u32,
                             self.view_size.y as u32,
                         );
-                        ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
-                        self.bench = None;
+                        if b.phase == BenchPhase::Watch {
+                            b.phase = BenchPhase::Orbit;
+                            b.start = Some((Instant::now(), f.snapshot.step));
+                            b.frames = 0;
+                        } else {
+                            ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                            self.bench = None;
+                        }
                     }
                 }
             }
         }
 
+        // Panels leave their fill to the clear colour (the same colour): on a software
+        // rasterizer every filled pixel of every frame costs.
+        let panel_frame = egui::Frame::side_top_panel(ui.style()).fill(Color32::TRANSPARENT);
         egui::Panel::left("controls")
+            .frame(panel_frame)
             .default_size(300.0)
             .show(ui, |ui| {
                 egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
             });
         egui::Panel::bottom("plots")
+            .frame(panel_frame)
             .default_size(200.0)
             .resizable(true)
             .show(ui, |ui| self.plots(ui));
-        egui::CentralPanel::default().show(ui, |ui| self.central(ui, gpu));
+        // No panel fill under the picture: on a software rasterizer each filled pixel costs.
+        egui::CentralPanel::no_frame().show(ui, |ui| self.central(ui, gpu));
 
         if let Some(err) = self.frame.as_ref().and_then(|f| f.error.clone()) {
             egui::Window::new("Simulation error")
@@ -412,8 +503,25 @@ impl ExplorerApp {
                     }
                 });
         }
-        if self.frame.as_ref().is_some_and(|f| f.running) || self.bench.is_some() {
+        // Every egui frame is a full repaint, which on a software rasterizer costs the
+        // simulation's cores: while running, repaint when the next picture is due; input
+        // repaints at once by itself. The benchmark's orbit phase repaints flat out.
+        let orbiting = self
+            .bench
+            .as_ref()
+            .is_some_and(|b| b.phase == BenchPhase::Orbit);
+        if orbiting {
             ui.ctx().request_repaint();
+        } else if self.frame.as_ref().is_some_and(|f| f.running) || self.shown_behind() {
+            // Due one picture interval after the last picture, not after this frame.
+            let interval = 1.0 / self.view_rate.max(0.1);
+            let left = (interval - self.shown_at.elapsed().as_secs_f32()).max(0.005);
+            ui.ctx()
+                .request_repaint_after(Duration::from_secs_f32(left));
+        }
+        if self.camera_moved_at.elapsed() < INTERACTIVE {
+            // Back to full resolution once the camera rests.
+            ui.ctx().request_repaint_after(INTERACTIVE);
         }
     }
 
@@ -464,6 +572,15 @@ impl ExplorerApp {
             self.steps_per_frame = spf;
             self.send(SimCommand::StepsPerFrame(spf));
         }
+        ui.add(
+            egui::Slider::new(&mut self.view_rate, 1.0..=30.0)
+                .logarithmic(true)
+                .text("pictures/s"),
+        )
+        .on_hover_text(
+            "How often the 3-D view shows a new state while running. Each picture costs a \
+             render (and a tessellation for LFFS) taken from the simulation's cores.",
+        );
         ui.horizontal(|ui| {
             ui.add(
                 egui::TextEdit::singleline(&mut self.scene_path)
@@ -662,6 +779,7 @@ impl ExplorerApp {
         if response.dragged_by(egui::PointerButton::Primary) && d != Vec2::ZERO {
             self.camera.orbit(-d.x * 0.008, d.y * 0.008);
             self.auto_camera = false;
+            self.camera_moved_at = Instant::now();
         } else if (response.dragged_by(egui::PointerButton::Secondary)
             || response.dragged_by(egui::PointerButton::Middle))
             && d != Vec2::ZERO
@@ -669,12 +787,14 @@ impl ExplorerApp {
             let k = 2.0 * (0.5 * self.camera.fov_y).tan() / rect.height().max(1.0);
             self.camera.pan(-d.x * k, d.y * k);
             self.auto_camera = false;
+            self.camera_moved_at = Instant::now();
         }
         if response.hovered() {
             let s = ui.input(|i| i.smooth_scroll_delta.y);
             if s != 0.0 {
                 self.camera.zoom((-s * 0.003).exp());
                 self.auto_camera = false;
+                self.camera_moved_at = Instant::now();
             }
         }
         if response.double_clicked() {
@@ -699,7 +819,13 @@ impl ExplorerApp {
             );
             return;
         }
-        let ppp = ui.ctx().pixels_per_point();
+        // Half resolution while the camera moves: a quarter of the pixels to rasterize.
+        let scale = if self.camera_moved_at.elapsed() < INTERACTIVE {
+            0.5
+        } else {
+            1.0
+        };
+        let ppp = ui.ctx().pixels_per_point() * scale;
         let size = (
             ((rect.width() * ppp) as u32).max(1),
             ((rect.height() * ppp) as u32).max(1),
@@ -733,7 +859,7 @@ impl ExplorerApp {
                 let id = rs.renderer.write().register_native_texture(
                     device,
                     &view,
-                    wgpu::FilterMode::Linear,
+                    wgpu::FilterMode::Nearest,
                 );
                 self.gpu = Some(GpuView {
                     scene: SceneRenderer::new(device, TEXTURE_FORMAT),
@@ -748,7 +874,7 @@ impl ExplorerApp {
                 rs.renderer.write().update_egui_texture_from_wgpu_texture(
                     device,
                     &g.view,
-                    wgpu::FilterMode::Linear,
+                    wgpu::FilterMode::Nearest,
                     g.id,
                 );
             }
@@ -829,7 +955,7 @@ impl ExplorerApp {
             );
         }
         // Picked grain.
-        if let (Some(i), Some(s)) = (self.picked, self.frame.as_ref().map(|f| &f.snapshot))
+        if let (Some(i), Some(s)) = (self.picked_index(), self.shown.as_ref())
             && i < s.len()
         {
             let aspect = rect.width() / rect.height().max(1.0);
@@ -854,6 +980,10 @@ impl ExplorerApp {
 }
 
 impl eframe::App for ExplorerApp {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, frame: &mut eframe::Frame) {
         let rs = frame.wgpu_render_state().cloned();
         self.draw(ui, rs.as_ref());

@@ -200,6 +200,17 @@ pub struct SimFrame {
     pub pending_reset: bool,
 }
 
+/// Raises the calling thread's nice value by 5 (Linux: per thread). Best effort.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: plain syscalls on the calling thread's own id; failure only leaves the priority.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        let now = libc::getpriority(libc::PRIO_PROCESS, tid);
+        libc::setpriority(libc::PRIO_PROCESS, tid, (now + 5).min(19));
+    }
+}
+
 /// Shortest time between two published frames while running (the window draws ≤ 30 frames/s).
 const PUBLISH_INTERVAL: Duration = Duration::from_millis(33);
 
@@ -255,8 +266,20 @@ impl SimHandle {
         let thread = std::thread::Builder::new()
             .name("fivefold-sim".into())
             .spawn(move || {
+                // The simulation gets its own workers, a notch below the window in priority:
+                // it still takes every idle cycle, but a frame the window needs is drawn at
+                // once instead of queueing behind a step.
+                lower_priority();
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(rayon::current_num_threads())
+                    .thread_name(|i| format!("fivefold-sim-{i}"))
+                    .start_handler(|_| lower_priority())
+                    .build();
                 let mut sim = Sim::new(scene_text, file, running, l2, notify);
-                sim.serve(rx);
+                match pool {
+                    Ok(pool) => pool.install(|| sim.serve(rx)),
+                    Err(_) => sim.serve(rx),
+                }
                 a2.store(false, Ordering::SeqCst);
             })
             .expect("spawning the simulation thread");
@@ -564,9 +587,7 @@ impl Sim {
     fn publish(&mut self, force: bool) {
         // A frame the window has not taken yet would only be replaced: building snapshots
         // faster than the window draws them costs the simulation time for nothing.
-        if !force
-            && (self.last_publish.elapsed() < PUBLISH_INTERVAL || self.latest.is_full())
-        {
+        if !force && (self.last_publish.elapsed() < PUBLISH_INTERVAL || self.latest.is_full()) {
             return;
         }
         let Some(state) = self.state.as_ref() else {
@@ -597,7 +618,9 @@ impl Sim {
             pending_reset: self.pending_reset,
         };
         self.latest.put(Arc::new(f));
-        if let Some(n) = &self.notify {
+        // Only changes of state wake the window; while running it fetches frames at its own
+        // picture rate (a wake-up per frame would repaint it 30 times a second).
+        if force && let Some(n) = &self.notify {
             n();
         }
     }

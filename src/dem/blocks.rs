@@ -181,12 +181,7 @@ impl PairBlocks {
 
     /// Sums the block accumulators into `out[chunk]` per sphere, in ascending block order.
     /// `acc` holds the global slot array; `f(k, v)` folds slot value v into sphere k's total.
-    pub fn merge_chunk<T: Copy>(
-        &self,
-        chunk: usize,
-        acc: &[T],
-        mut add: impl FnMut(usize, T),
-    ) {
+    pub fn merge_chunk<T: Copy>(&self, chunk: usize, acc: &[T], mut add: impl FnMut(usize, T)) {
         let (lo, hi) = (
             self.entry_start[chunk] as usize,
             self.entry_start[chunk + 1] as usize,
