@@ -620,7 +620,7 @@ impl ExplorerApp {
         ui.separator();
         ui.label("Colour");
         let before = self.opts.color_by;
-        egui::ComboBox::from_id_salt("color_by")
+        egui::ComboBox::from_label("colour by")
             .selected_text(format!("{} {}", before.name(), before.unit()))
             .show_ui(ui, |ui| {
                 for c in ColorBy::ALL {
@@ -634,7 +634,7 @@ impl ExplorerApp {
         if self.opts.color_by != before {
             self.auto_range = true;
         }
-        egui::ComboBox::from_id_salt("colormap")
+        egui::ComboBox::from_label("colour map")
             .selected_text(self.opts.colormap.name())
             .show_ui(ui, |ui| {
                 for m in ColorMap::ALL {
@@ -773,6 +773,8 @@ impl ExplorerApp {
     fn central(&mut self, ui: &mut egui::Ui, gpu: Option<&egui_wgpu::RenderState>) {
         let rect = ui.available_rect_before_wrap();
         let response = ui.allocate_rect(rect, Sense::click_and_drag());
+        // Named for screen readers and for the UI tests, which click it.
+        response.widget_info(|| egui::WidgetInfo::labeled(egui::Role::Canvas, true, "3-D view"));
         self.view_size = rect.size();
         // Camera.
         let d = response.drag_delta();

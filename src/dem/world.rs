@@ -641,30 +641,41 @@ impl World {
                 } else {
                     None
                 };
-                work.push((a, k0, acc_b, pf_b, touch_b, spr_b));
+                work.push((a, e, k0, acc_b, pf_b, touch_b, spr_b));
             }
         }
         let stats = work
             .into_par_iter()
-            .map(|(a, k0, acc, pf, touch, mut spr)| {
+            .map(|(a, e, k0, acc, pf, touch, mut spr)| {
                 acc.fill([DVec3::ZERO; 2]);
                 let mut st = ChunkStats::default();
-                for k in 0..pf.len() {
-                    let g = k0 + k;
-                    let pair = pairs[g];
-                    let spring = spr.as_deref_mut().map(|s| &mut s[k]);
-                    match ctx.eval(pair, &params, spring, touch[k] != 0, g, &mut st) {
-                        Some(o) => {
-                            let (li, lj) = (pair.i as usize - a, local_j[g] as usize);
-                            acc[li][0] += o.f;
-                            acc[li][1] += o.ti;
-                            acc[lj][0] -= o.f;
-                            acc[lj][1] += o.tj;
-                            pf[k] = o.f;
-                            touch[k] = 1;
-                        }
-                        None => touch[k] = 0,
+                // Row by row: grain i's state is loaded once and its own sum kept in registers.
+                for i in a..e {
+                    let (r0, r1) = (rows[i] as usize, rows[i + 1] as usize);
+                    if r0 == r1 {
+                        continue;
                     }
+                    let me = ctx.side(i);
+                    let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+                    for g in r0..r1 {
+                        let k = g - k0;
+                        let pair = pairs[g];
+                        let spring = spr.as_deref_mut().map(|s| &mut s[k]);
+                        match ctx.eval(&me, pair, &params, spring, touch[k] != 0, g, &mut st) {
+                            Some(o) => {
+                                let lj = local_j[g] as usize;
+                                fi += o.f;
+                                ti += o.ti;
+                                acc[lj][0] -= o.f;
+                                acc[lj][1] += o.tj;
+                                pf[k] = o.f;
+                                touch[k] = 1;
+                            }
+                            None => touch[k] = 0,
+                        }
+                    }
+                    acc[i - a][0] += fi;
+                    acc[i - a][1] += ti;
                 }
                 st
             })
@@ -911,6 +922,15 @@ impl<'a> ParamSource<'a> {
     }
 }
 
+/// What the pair loop keeps of a row's first grain.
+struct Side {
+    i: usize,
+    pos: DVec3,
+    vel: DVec3,
+    omega: DVec3,
+    radius: f64,
+}
+
 struct PairContext<'a> {
     shifts: &'a [DVec3],
     pos: &'a [DVec3],
@@ -921,9 +941,23 @@ struct PairContext<'a> {
 }
 
 impl PairContext<'_> {
+    /// The first grain's state, loaded once for its whole row.
+    #[inline(always)]
+    fn side(&self, i: usize) -> Side {
+        Side {
+            i,
+            pos: self.pos[i],
+            vel: self.vel[i],
+            omega: self.omega[i],
+            radius: self.radius[i],
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn eval(
         &self,
+        me: &Side,
         pair: super::neighbor::Pair,
         params: &ParamSource,
         spring: Option<&mut DVec3>,
@@ -931,13 +965,13 @@ impl PairContext<'_> {
         index: usize,
         st: &mut ChunkStats,
     ) -> Option<PairOut> {
-        let (i, j) = (pair.i as usize, pair.j as usize);
+        let (i, j) = (me.i, pair.j as usize);
         let d = if pair.image == super::neighbor::NO_SHIFT {
-            self.pos[j] - self.pos[i]
+            self.pos[j] - me.pos
         } else {
-            self.pos[j] - self.pos[i] + self.shifts[pair.image as usize]
+            self.pos[j] - me.pos + self.shifts[pair.image as usize]
         };
-        let (ri, rj) = (self.radius[i], self.radius[j]);
+        let (ri, rj) = (me.radius, self.radius[j]);
         let rsum = ri + rj;
         let dist2 = d.length_squared();
         if dist2 >= rsum * rsum {
@@ -960,7 +994,7 @@ impl PairContext<'_> {
         st.contacts += 1;
         let ai = contact_arm(ri, overlap);
         let aj = contact_arm(rj, overlap);
-        let v_rel = self.vel[i] - self.vel[j] + (ai * self.omega[i] + aj * self.omega[j]).cross(n);
+        let v_rel = me.vel - self.vel[j] + (ai * me.omega + aj * self.omega[j]).cross(n);
         let p = params.get(i, j, index);
         let c = contact_force(&p, n, overlap, v_rel, spring, self.dt);
         let g = n.cross(c.tangential);

@@ -5,4 +5,6 @@
 mod app;
 mod common;
 mod frame;
+#[cfg(feature = "gui")]
+mod kittest;
 mod view;

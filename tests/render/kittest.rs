@@ -1,0 +1,155 @@
+//! The explorer driven through egui_kittest: the whole window is rendered by egui-wgpu on the
+//! software rasterizer (lavapipe or llvmpipe), and widgets are found and clicked through the
+//! accessibility tree, as a user would.
+
+use egui_kittest::kittest::Queryable;
+use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
+use egui_kittest::{Harness, HarnessBuilder};
+use fivefold::app::{ExplorerApp, GuiArgs};
+use fivefold::scene::DEFAULT_SCENE;
+use std::time::{Duration, Instant};
+
+const T: Duration = Duration::from_secs(120);
+
+fn harness() -> Harness<'static, ExplorerApp> {
+    let rs = create_render_state(
+        default_wgpu_setup(),
+        egui_wgpu::RendererOptions::PREDICTABLE,
+    );
+    let args = GuiArgs {
+        paused: true,
+        ..GuiArgs::default()
+    };
+    let app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
+    let view_rs = rs.clone();
+    let mut h = HarnessBuilder::default()
+        .with_size([1280.0, 800.0])
+        .renderer(WgpuTestRenderer::from_render_state(rs))
+        .build_ui_state(
+            move |ui, app: &mut ExplorerApp| app.draw(ui, Some(&view_rs)),
+            app,
+        );
+    step_until(&mut h, |app| app.snapshot().is_some());
+    h
+}
+
+/// Steps the window (real time passes between frames) until `done` holds.
+fn step_until(h: &mut Harness<'static, ExplorerApp>, done: impl Fn(&ExplorerApp) -> bool) {
+    let t0 = Instant::now();
+    while !done(h.state()) {
+        assert!(t0.elapsed() < T, "timed out waiting for the window");
+        h.step();
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    h.step();
+}
+
+fn step_of(h: &Harness<'static, ExplorerApp>) -> u64 {
+    h.state().snapshot().map_or(0, |s| s.step)
+}
+
+/// Mean absolute difference of two pictures inside a rectangle (pixels).
+fn difference(a: &image::RgbaImage, b: &image::RgbaImage, x0: u32, y0: u32, w: u32, h: u32) -> f64 {
+    let mut sum = 0u64;
+    for y in y0..y0 + h {
+        for x in x0..x0 + w {
+            let (p, q) = (a.get_pixel(x, y), b.get_pixel(x, y));
+            sum += (0..3).map(|c| p[c].abs_diff(q[c]) as u64).sum::<u64>();
+        }
+    }
+    sum as f64 / (3 * w * h) as f64
+}
+
+#[test]
+fn kittest_pause_stops_the_step_counter_and_step_advances_by_one() {
+    let mut h = harness();
+    assert!(h.query_by_label("Run").is_some(), "starts paused");
+    let s0 = step_of(&h);
+    h.get_by_label("Run").click();
+    step_until(&mut h, |app| {
+        app.frame.as_ref().is_some_and(|f| f.running) && app.snapshot().unwrap().step > s0
+    });
+    h.get_by_label("Pause").click();
+    step_until(&mut h, |app| app.frame.as_ref().is_some_and(|f| !f.running));
+    let paused_at = step_of(&h);
+    assert!(paused_at > s0, "it ran: {s0} → {paused_at}");
+    for _ in 0..20 {
+        std::thread::sleep(Duration::from_millis(10));
+        h.step();
+    }
+    assert_eq!(step_of(&h), paused_at, "the counter moved while paused");
+    h.get_by_label("Step").click();
+    step_until(&mut h, |app| app.snapshot().unwrap().step != paused_at);
+    assert_eq!(step_of(&h), paused_at + 1);
+    // The label the user reads says so too.
+    assert!(
+        h.query_by_label_contains(&format!("step {}", paused_at + 1))
+            .is_some()
+    );
+}
+
+#[test]
+fn kittest_switching_colour_by_changes_the_rendered_window() {
+    let mut h = harness();
+    h.step();
+    let before = h.render().expect("render the window");
+    h.get_by_label("colour by").click();
+    for _ in 0..3 {
+        h.step();
+    }
+    let spin = fivefold::render::view::ColorBy::Spin;
+    h.get_by_label(&format!("{} {}", spin.name(), spin.unit()))
+        .click();
+    step_until(&mut h, |app| {
+        app.opts.color_by == fivefold::render::view::ColorBy::Spin
+    });
+    h.step();
+    let after = h.render().expect("render the window");
+    assert_eq!(before.dimensions(), after.dimensions());
+    if let Some(dir) = std::env::var_os("FIVEFOLD_TEST_PNG") {
+        let dir = std::path::PathBuf::from(dir);
+        before.save(dir.join("kittest_lffs.png")).unwrap();
+        after.save(dir.join("kittest_spin.png")).unwrap();
+    }
+    // The 3-D view sits right of the controls and above the plots.
+    let (w, ht) = before.dimensions();
+    let (x0, y0) = (w * 35 / 100, ht / 10);
+    let d = difference(&before, &after, x0, y0, w / 2, ht / 2);
+    assert!(d > 2.0, "the view did not change: mean difference {d:.2}");
+    // The controls' column outside the combo box is the same picture.
+    let d_controls = difference(&before, &after, 0, ht * 6 / 10, w * 15 / 100, ht / 20);
+    assert!(
+        d_controls < d,
+        "controls changed as much as the view ({d_controls:.2})"
+    );
+}
+
+#[test]
+fn kittest_clicking_a_grain_shows_its_id() {
+    let mut h = harness();
+    let (k, id, target, r) = {
+        let s = h.state().snapshot().unwrap();
+        let k = s.n_free / 2;
+        (
+            k,
+            s.ids[k],
+            s.pos[k].as_vec3().to_array(),
+            s.radius[k] as f32,
+        )
+    };
+    {
+        let app = h.state_mut();
+        app.auto_camera = false;
+        app.camera.target = target;
+        app.camera.distance = 0.5 * r;
+    }
+    h.step();
+    h.get_by_label("3-D view").click();
+    h.step();
+    h.step();
+    assert_eq!(h.state().picked_index(), Some(k));
+    assert!(
+        h.query_by_label(&format!("{id} (grain)")).is_some(),
+        "the inspector shows id {id}"
+    );
+}
