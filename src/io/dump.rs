@@ -537,35 +537,52 @@ ITEM: ATOMS id radius x y z
         assert_eq!(back[0].positions[0][0].to_bits(), (0.1f64 + 0.2).to_bits());
     }
 
-    #[test]
-    fn never_panics_on_mutations() {
-        let base = SAMPLE.as_bytes();
-        let mut s = 0x1234_5678_9abc_def0u64;
-        let mut rnd = move || {
-            s ^= s << 13;
-            s ^= s >> 7;
-            s ^= s << 17;
-            s
-        };
-        let alphabet = b" \n\t0123456789.-+eEpfxyzITEM:ATOMSNUBRO\xff";
-        for _ in 0..20_000 {
-            let mut b = base.to_vec();
-            for _ in 0..1 + rnd() % 4 {
-                let k = (rnd() as usize) % b.len().max(1);
-                match rnd() % 4 {
-                    0 => b[k] = alphabet[(rnd() as usize) % alphabet.len()],
-                    1 => {
-                        b.remove(k);
-                    }
-                    2 => b.insert(k, alphabet[(rnd() as usize) % alphabet.len()]),
-                    _ => b.truncate(k),
-                }
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig {
+            cases: 20_000,
+            ..Default::default()
+        })]
+
+        /// Property: any edit of a real dump (bytes set, removed, inserted from the format's
+        /// own alphabet, or a cut) parses or is refused; nothing panics, and a frame that
+        /// parses has one length for every per-atom column.
+        #[test]
+        fn never_panics_on_mutations(
+            edits in proptest::collection::vec(
+                (0..4u8, 0.0..1.0f64, proptest::sample::select(
+                    b" \n\t0123456789.-+eEpfxyzITEM:ATOMSNUBRO\xff".to_vec())),
+                1..5,
+            )
+        ) {
+            let mut b = SAMPLE.as_bytes().to_vec();
+            for (kind, x, v) in edits {
                 if b.is_empty() {
                     break;
                 }
+                let k = ((x * b.len() as f64) as usize).min(b.len() - 1);
+                match kind {
+                    0 => b[k] = v,
+                    1 => {
+                        b.remove(k);
+                    }
+                    2 => b.insert(k, v),
+                    _ => b.truncate(k),
+                }
             }
-            let _ = parse_dump("m", &b);
+            if let Ok(frames) = parse_dump("m", &b) {
+                for f in frames {
+                    let n = f.ids.len();
+                    proptest::prop_assert!(f.positions.len() == n && f.radii.len() == n && f.types.len() == n);
+                    for v in [&f.velocities, &f.omegas, &f.forces].into_iter().flatten() {
+                        proptest::prop_assert_eq!(v.len(), n);
+                    }
+                }
+            }
         }
+    }
+
+    #[test]
+    fn huge_atom_counts_are_refused() {
         // huge atom counts must not allocate absurdly
         let e = err(&SAMPLE.replace("NUMBER OF ATOMS\n3", "NUMBER OF ATOMS\n99999999999"));
         assert!(e.contains("lines followed"), "{e}");

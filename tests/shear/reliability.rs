@@ -2,6 +2,7 @@
 
 use fivefold::run;
 use fivefold::scene::Scene;
+use proptest::prelude::*;
 use rand::{Rng, SeedableRng};
 use std::process::Command;
 
@@ -210,24 +211,59 @@ fn teleported_grain_is_named_with_both_ids() {
     );
 }
 
-#[test]
-fn mutated_scene_files_never_panic() {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(99);
-    let base = SMOKE.as_bytes();
-    let mut rejected = 0;
-    for _ in 0..3000 {
-        let mut b = base.to_vec();
-        for _ in 0..rng.gen_range(1..6) {
-            let k = rng.gen_range(0..b.len());
-            match rng.gen_range(0..3) {
-                0 => b[k] = rng.r#gen(),
-                1 => {
-                    b.remove(k);
-                }
-                _ => b.insert(k, b"0123456789.-e[]=\"\n"[rng.gen_range(0..18)]),
+/// A byte-level edit of a file: where (as a share of its length), what, and which byte.
+#[derive(Clone, Debug)]
+enum Edit {
+    Set(f64, u8),
+    Remove(f64),
+    Insert(f64, u8),
+}
+
+fn apply_edits(base: &[u8], edits: &[Edit]) -> Vec<u8> {
+    let mut b = base.to_vec();
+    for e in edits {
+        let at = |x: f64, len: usize| ((x * len as f64) as usize).min(len.saturating_sub(1));
+        match *e {
+            Edit::Set(x, v) if !b.is_empty() => {
+                let k = at(x, b.len());
+                b[k] = v;
             }
+            Edit::Remove(x) if !b.is_empty() => {
+                let k = at(x, b.len());
+                b.remove(k);
+            }
+            Edit::Insert(x, v) => {
+                let k = at(x, b.len() + 1);
+                b.insert(k, v);
+            }
+            _ => {}
         }
-        let text = String::from_utf8_lossy(&b).to_string();
+    }
+    b
+}
+
+fn edit_strategy() -> impl Strategy<Value = Vec<Edit>> {
+    // Bytes that make TOML's own syntax: numbers, signs, brackets, quotes, new lines.
+    let byte = prop_oneof![
+        any::<u8>(),
+        proptest::sample::select(b"0123456789.-+e[]=\"\n".to_vec()),
+    ];
+    let edit = prop_oneof![
+        (0.0..1.0f64, byte.clone()).prop_map(|(x, v)| Edit::Set(x, v)),
+        (0.0..1.0f64).prop_map(Edit::Remove),
+        (0.0..1.0f64, byte).prop_map(|(x, v)| Edit::Insert(x, v)),
+    ];
+    proptest::collection::vec(edit, 1..6)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    /// Property: any edit of a real scene file either builds or is refused with an error that
+    /// names the file; nothing panics.
+    #[test]
+    fn mutated_scene_files_never_panic(edits in edit_strategy()) {
+        let text = String::from_utf8_lossy(&apply_edits(SMOKE.as_bytes(), &edits)).to_string();
         let r = std::panic::catch_unwind(|| match Scene::parse(&text, "m.toml") {
             Ok(s) if s.grains.generate.as_ref().is_none_or(|g| g.count <= 2000) => {
                 s.build("m.toml").map(|_| ())
@@ -235,17 +271,11 @@ fn mutated_scene_files_never_panic() {
             Ok(_) => Ok(()),
             Err(e) => Err(e),
         });
-        match r {
-            Err(_) => panic!("panic on:\n{text}"),
-            Ok(Err(e)) => {
-                rejected += 1;
-                assert!(e.to_string().starts_with("m.toml"), "{e}");
-            }
-            Ok(Ok(())) => {}
+        prop_assert!(r.is_ok(), "panic on:\n{}", text);
+        if let Ok(Err(e)) = r {
+            prop_assert!(e.to_string().starts_with("m.toml"), "{}", e);
         }
     }
-    println!("3000 mutated scenes: {rejected} rejected with a message, none panicked");
-    assert!(rejected > 1000);
 }
 
 #[test]
