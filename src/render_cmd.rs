@@ -61,7 +61,7 @@ fn check_scale(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-fn parse_color_by(s: &str) -> Result<ColorBy, String> {
+pub fn parse_color_by(s: &str) -> Result<ColorBy, String> {
     ColorBy::from_key(s).ok_or_else(|| {
         let keys: Vec<&str> = ColorBy::ALL.iter().map(|c| c.key()).collect();
         format!("unknown field `{s}`; one of: {}", keys.join(", "))

@@ -38,6 +38,12 @@ pub struct GuiArgs {
     /// Simulation steps between published snapshots (default 20).
     #[arg(long)]
     pub steps_per_frame: Option<u32>,
+    /// Field the view colours by at start (lffs, spin, ke, elastic, vy, phi, species).
+    #[arg(long, value_parser = crate::render_cmd::parse_color_by)]
+    pub color_by: Option<ColorBy>,
+    /// New pictures per second of the view while running (default 5).
+    #[arg(long)]
+    pub pictures_per_s: Option<f32>,
 }
 
 fn scene_source(args: &GuiArgs) -> Result<(String, String)> {
@@ -217,9 +223,10 @@ impl ExplorerApp {
             frame: None,
             shown: None,
             shown_at: Instant::now(),
-            view_rate: DEFAULT_VIEW_RATE,
+            view_rate: args.pictures_per_s.unwrap_or(DEFAULT_VIEW_RATE).clamp(0.1, 60.0),
             opts: ViewOptions {
                 show_strong: true,
+                color_by: args.color_by.unwrap_or(ColorBy::Lffs),
                 ..ViewOptions::default()
             },
             slab_on: false,
