@@ -223,7 +223,10 @@ impl ExplorerApp {
             frame: None,
             shown: None,
             shown_at: Instant::now(),
-            view_rate: args.pictures_per_s.unwrap_or(DEFAULT_VIEW_RATE).clamp(0.1, 60.0),
+            view_rate: args
+                .pictures_per_s
+                .unwrap_or(DEFAULT_VIEW_RATE)
+                .clamp(0.1, 60.0),
             opts: ViewOptions {
                 show_strong: true,
                 color_by: args.color_by.unwrap_or(ColorBy::Lffs),
