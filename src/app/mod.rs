@@ -290,13 +290,10 @@ impl ExplorerApp {
     /// Moves the view to the newest snapshot when it is due: at once while paused (a single
     /// step must show), otherwise at most `view_rate` times a second.
     fn update_shown(&mut self) {
+        let newer = self.shown_behind();
         let Some(f) = &self.frame else {
             return;
         };
-        let newer = self
-            .shown
-            .as_ref()
-            .is_none_or(|s| !Arc::ptr_eq(s, &f.snapshot));
         let due = !f.running
             || self.shown.is_none()
             || self.shown_at.elapsed().as_secs_f32() * self.view_rate.max(0.1) >= 1.0;

@@ -616,70 +616,55 @@ impl World {
         );
         let plan = &self.blocks;
         let local_j = &plan.local_j;
-        // Disjoint per-block views of the per-pair and per-slot arrays.
-        let mut work = Vec::with_capacity(plan.blocks());
-        {
-            let mut acc = &mut self.acc[..];
-            let mut pf = &mut self.pair_f[..];
-            let mut touch = &mut self.pair_touch[..];
-            let mut spr = &mut self.springs[..];
-            let tangential = self.tangential;
-            for b in 0..plan.blocks() {
-                let (a, e) = plan.rows(b);
-                let (k0, k1) = (rows[a] as usize, rows[e] as usize);
-                let (s0, s1) = plan.slot_range(b);
-                let (acc_b, rest) = std::mem::take(&mut acc).split_at_mut(s1 - s0);
-                acc = rest;
-                let (pf_b, rest) = std::mem::take(&mut pf).split_at_mut(k1 - k0);
-                pf = rest;
-                let (touch_b, rest) = std::mem::take(&mut touch).split_at_mut(k1 - k0);
-                touch = rest;
-                let spr_b = if tangential {
-                    let (x, rest) = std::mem::take(&mut spr).split_at_mut(k1 - k0);
-                    spr = rest;
-                    Some(x)
-                } else {
-                    None
-                };
-                work.push((a, e, k0, acc_b, pf_b, touch_b, spr_b));
-            }
-        }
-        let stats = work
-            .into_par_iter()
-            .map(|(a, e, k0, acc, pf, touch, mut spr)| {
-                acc.fill([DVec3::ZERO; 2]);
-                let mut st = ChunkStats::default();
-                // Row by row: grain i's state is loaded once and its own sum kept in registers.
-                for i in a..e {
-                    let (r0, r1) = (rows[i] as usize, rows[i + 1] as usize);
-                    if r0 == r1 {
-                        continue;
-                    }
-                    let me = ctx.side(i);
-                    let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
-                    for g in r0..r1 {
-                        let k = g - k0;
-                        let pair = pairs[g];
-                        let spring = spr.as_deref_mut().map(|s| &mut s[k]);
-                        match ctx.eval(&me, pair, &params, spring, touch[k] != 0, g, &mut st) {
-                            Some(o) => {
-                                let lj = local_j[g] as usize;
-                                fi += o.f;
-                                ti += o.ti;
-                                acc[lj][0] -= o.f;
-                                acc[lj][1] += o.tj;
-                                pf[k] = o.f;
-                                touch[k] = 1;
-                            }
-                            None => touch[k] = 0,
-                        }
-                    }
-                    acc[i - a][0] += fi;
-                    acc[i - a][1] += ti;
+        let all = BlockSpan {
+            blocks: 0..plan.blocks(),
+            acc: &mut self.acc,
+            pf: &mut self.pair_f,
+            touch: &mut self.pair_touch,
+            spr: self.tangential.then_some(&mut self.springs[..]),
+        };
+        let stats = all.run(plan, rows, &|b, v: BlockSpan| {
+            let (a, e) = plan.rows(b);
+            let k0 = rows[a] as usize;
+            let BlockSpan {
+                acc,
+                pf,
+                touch,
+                mut spr,
+                ..
+            } = v;
+            acc.fill([DVec3::ZERO; 2]);
+            let mut st = ChunkStats::default();
+            // Row by row: grain i's state is loaded once and its own sum kept in registers.
+            for i in a..e {
+                let (r0, r1) = (rows[i] as usize, rows[i + 1] as usize);
+                if r0 == r1 {
+                    continue;
                 }
-                st
-            })
-            .reduce(ChunkStats::default, ChunkStats::merge);
+                let me = ctx.side(i);
+                let (mut fi, mut ti) = (DVec3::ZERO, DVec3::ZERO);
+                for g in r0..r1 {
+                    let k = g - k0;
+                    let pair = pairs[g];
+                    let spring = spr.as_deref_mut().map(|s| &mut s[k]);
+                    match ctx.eval(&me, pair, &params, spring, touch[k] != 0, g, &mut st) {
+                        Some(o) => {
+                            let lj = local_j[g] as usize;
+                            fi += o.f;
+                            ti += o.ti;
+                            acc[lj][0] -= o.f;
+                            acc[lj][1] += o.tj;
+                            pf[k] = o.f;
+                            touch[k] = 1;
+                        }
+                        None => touch[k] = 0,
+                    }
+                }
+                acc[i - a][0] += fi;
+                acc[i - a][1] += ti;
+            }
+            st
+        });
         self.last_contacts = stats.contacts;
         let t1 = Instant::now();
         self.stage_times.pairs += t1 - t0;
@@ -918,6 +903,64 @@ impl<'a> ParamSource<'a> {
                 table[kinds[i] as usize * n + kinds[j] as usize]
             }
             ParamSource::PerPair(p) => p[k],
+        }
+    }
+}
+
+/// The per-pair and per-slot arrays of a run of blocks (contiguous in every array).
+struct BlockSpan<'a> {
+    blocks: std::ops::Range<usize>,
+    acc: &'a mut [[DVec3; 2]],
+    pf: &'a mut [DVec3],
+    touch: &'a mut [u8],
+    spr: Option<&'a mut [DVec3]>,
+}
+
+impl BlockSpan<'_> {
+    /// Runs `f` on every block, halving the span in parallel down to single blocks (no list of
+    /// views is built, so nothing is allocated); the merge of the results is order-independent.
+    fn run(
+        self,
+        plan: &PairBlocks,
+        rows: &[u32],
+        f: &(impl Fn(usize, BlockSpan) -> ChunkStats + Sync),
+    ) -> ChunkStats {
+        let (b0, b1) = (self.blocks.start, self.blocks.end);
+        match b1 - b0 {
+            0 => ChunkStats::default(),
+            1 => f(b0, self),
+            _ => {
+                let mid = (b0 + b1) / 2;
+                let first_pair = |b: usize| rows[plan.rows(b).0] as usize;
+                let k = first_pair(mid) - first_pair(b0);
+                let s = plan.slot_range(mid).0 - plan.slot_range(b0).0;
+                let (acc_l, acc_r) = self.acc.split_at_mut(s);
+                let (pf_l, pf_r) = self.pf.split_at_mut(k);
+                let (touch_l, touch_r) = self.touch.split_at_mut(k);
+                let (spr_l, spr_r) = match self.spr {
+                    Some(x) => {
+                        let (l, r) = x.split_at_mut(k);
+                        (Some(l), Some(r))
+                    }
+                    None => (None, None),
+                };
+                let left = BlockSpan {
+                    blocks: b0..mid,
+                    acc: acc_l,
+                    pf: pf_l,
+                    touch: touch_l,
+                    spr: spr_l,
+                };
+                let right = BlockSpan {
+                    blocks: mid..b1,
+                    acc: acc_r,
+                    pf: pf_r,
+                    touch: touch_r,
+                    spr: spr_r,
+                };
+                let (a, b) = rayon::join(|| left.run(plan, rows, f), || right.run(plan, rows, f));
+                ChunkStats::merge(a, b)
+            }
         }
     }
 }
