@@ -170,6 +170,9 @@ fn engine(steps: u64, grains: usize) -> Result<()> {
     time_threads("engine", &w, steps, Some(0.1))
 }
 
+/// Time step of the shear benchmark: the one its target was set for.
+const BENCH_SHEAR_DT: f64 = 5e-6;
+
 fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
     let s = crate::run::resume(checkpoint).with_context(|| {
         format!("the shear benchmark needs a sheared state: run `fivefold run configs/paper.toml` first (looked for {})", checkpoint.display())
@@ -183,6 +186,18 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
         tau / p.max(1e-30)
     );
     let mut w = s.world;
+    // The benchmark's stated condition (issue #3): dt = 5 µs, whatever dt the run used.
+    let dt = std::env::var("FIVEFOLD_BENCH_DT")
+        .ok()
+        .and_then(|v| v.parse::<f64>().ok())
+        .unwrap_or(BENCH_SHEAR_DT);
+    if dt != w.dt {
+        println!(
+            "shear: timed at dt = {dt:.2e} s (the run used {:.2e} s; FIVEFOLD_BENCH_DT overrides)",
+            w.dt
+        );
+        w.dt = dt;
+    }
     if let Some(share) = std::env::var("FIVEFOLD_BENCH_SKIN")
         .ok()
         .and_then(|v| v.parse::<f64>().ok())

@@ -69,8 +69,11 @@ pub struct DomainSpec {
     pub skin: f64,
 }
 
+/// 0.15 d_min: in steady plane shear the list then lasts ~55 steps (the carried displacement
+/// test, `dem::neighbor::Carry`) for 10 % more listed pairs than 0.1 d_min, the fastest of
+/// 0.1 / 0.15 / 0.2 / 0.25 in `fivefold bench shear`.
 fn default_skin() -> f64 {
-    0.1
+    0.15
 }
 
 #[derive(Clone, Debug, Deserialize, Serialize, Default)]

@@ -5,7 +5,7 @@ use super::blocks::{MERGE_CHUNK, PairBlocks};
 use super::contact::{PairParams, contact_arm, contact_force, pair_params};
 use super::domain::Domain;
 use super::material::{Material, sphere_inertia, sphere_mass};
-use super::neighbor::NeighborList;
+use super::neighbor::{Carry, NeighborList};
 use super::stability::{BlowUp, Limits, likely_cause};
 use super::walls::{PlaneWall, Plate};
 use glam::DVec3;
@@ -137,6 +137,10 @@ pub struct World {
     /// Block accumulators: force and torque per slot.
     #[serde(skip)]
     acc: Vec<[DVec3; 2]>,
+    /// How the driven plate carries the grains in the displacement test (derived from the
+    /// list's reference positions, so a resumed run rebuilds at the same steps).
+    #[serde(skip)]
+    carry: Carry,
     #[serde(skip)]
     pub last_contacts: usize,
     #[serde(skip)]
@@ -183,6 +187,7 @@ impl World {
             pair_touch: vec![],
             blocks: PairBlocks::default(),
             acc: vec![],
+            carry: Carry::default(),
             last_contacts: 0,
             stage_times: StageTimes::default(),
         }
@@ -262,9 +267,15 @@ impl World {
     /// One velocity-Verlet step.
     pub fn step(&mut self) -> Result<(), BlowUp> {
         let t0 = Instant::now();
-        let moved = self.kick_drift().max(self.move_plates());
+        if !self.carry.is_current(&self.nlist, self.pos.len()) {
+            self.fit_carry();
+        }
+        let plates = self.move_plates();
+        let carried = self.carried();
+        let moved = plates.max(self.kick_drift(carried));
         let t1 = Instant::now();
-        if moved > (0.5 * self.nlist.skin).powi(2) || self.nlist.reference.len() != self.pos.len() {
+        let limit2 = self.carry.limit2(self.nlist.skin, carried);
+        if moved > limit2 || self.nlist.reference.len() != self.pos.len() {
             self.rebuild_neighbors();
         }
         let t2 = Instant::now();
@@ -289,9 +300,49 @@ impl World {
         Ok(())
     }
 
+    /// The carrying plate's displacement since the last build (zero without one).
+    fn carried(&self) -> DVec3 {
+        let a = self.carry.anchor;
+        if self.carry.share.is_empty() || a >= self.pos.len() {
+            return DVec3::ZERO;
+        }
+        self.domain.delta(self.nlist.reference[a], self.pos[a])
+    }
+
+    /// Fits the displacement test to the current build: the top plate, when z is bounded and
+    /// the plates lie on z, carries the grains.
+    fn fit_carry(&mut self) {
+        let top = (!self.domain.periodic[2])
+            .then(|| {
+                (0..self.plates.len())
+                    .max_by(|&a, &b| self.plates[a].origin.z.total_cmp(&self.plates[b].origin.z))
+            })
+            .flatten();
+        self.carry = match top {
+            Some(t) => {
+                let range = |p: &Plate| p.first..p.first + p.count;
+                let others: Vec<_> = (0..self.plates.len())
+                    .filter(|&k| k != t)
+                    .map(|k| range(&self.plates[k]))
+                    .collect();
+                Carry::fit(
+                    &self.nlist,
+                    &self.radius,
+                    range(&self.plates[t]),
+                    &others,
+                    self.n_free,
+                )
+            }
+            _ => Carry {
+                build: self.nlist.builds,
+                ..Default::default()
+            },
+        };
+    }
+
     /// First half kick and drift in one pass; returns the largest squared displacement of a
-    /// grain since the neighbour list was built.
-    fn kick_drift(&mut self) -> f64 {
+    /// grain since the neighbour list was built, less what the carrying plate gives it.
+    fn kick_drift(&mut self, carried: DVec3) -> f64 {
         let h = 0.5 * self.dt;
         let dt = self.dt;
         let n = self.n_free;
@@ -299,6 +350,7 @@ impl World {
         let rotation = self.rotation;
         let reference = &self.nlist.reference;
         let have_ref = reference.len() == self.pos.len();
+        let carry = &self.carry;
         let (force, torque, inv_mass, inv_inertia) =
             (&self.force, &self.torque, &self.inv_mass, &self.inv_inertia);
         // Max is order-independent, so a rayon reduce stays deterministic and allocates nothing.
@@ -319,7 +371,8 @@ impl World {
                     // No wrapping between rebuilds: pairs keep their frozen periodic image.
                     p[k] += v[k] * dt;
                     if have_ref {
-                        worst = worst.max((p[k] - reference[i]).length_squared());
+                        worst = worst
+                            .max((p[k] - reference[i] - carry.of(i, carried)).length_squared());
                     }
                 }
                 worst
@@ -351,9 +404,8 @@ impl World {
     }
 
     /// Moves plates rigidly; returns the largest squared displacement of a plate sphere since
-    /// the neighbour list was built.
+    /// the neighbour list was built, less what the carrying plate gives it.
     fn move_plates(&mut self) -> f64 {
-        let mut worst = 0.0f64;
         let have_ref = self.nlist.reference.len() == self.pos.len();
         for plate in &mut self.plates {
             plate.origin += plate.velocity * self.dt;
@@ -361,13 +413,18 @@ impl World {
                 let s = plate.first + k;
                 self.pos[s] = self.domain.wrap(plate.origin + plate.offsets[k]);
                 self.vel[s] = plate.velocity;
-                if have_ref {
-                    worst = worst.max(
-                        self.domain
-                            .delta(self.nlist.reference[s], self.pos[s])
-                            .length_squared(),
-                    );
-                }
+            }
+        }
+        if !have_ref {
+            return 0.0;
+        }
+        let carried = self.carried();
+        let mut worst = 0.0f64;
+        for plate in &self.plates {
+            for s in plate.first..plate.first + plate.count {
+                let u = self.domain.delta(self.nlist.reference[s], self.pos[s])
+                    - self.carry.of(s, carried);
+                worst = worst.max(u.length_squared());
             }
         }
         worst
@@ -439,6 +496,7 @@ impl World {
         self.pair_touch.clear();
         self.pair_touch.resize(self.nlist.pairs.len(), 1);
         self.fit_scratch();
+        self.fit_carry();
     }
 
     /// Contact constants for the current spheres and pairs. A bi-disperse packing with its

@@ -121,10 +121,11 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
 }
 
 /// The plate's vertical speed over the shear stage, split in windows: its r.m.s. must not grow.
-fn servo_envelope(pressure: f64) -> (Vec<f64>, f64) {
+/// Also the mean P_w from shear strain `settled` to `strain`.
+fn servo_envelope(pressure: f64, strain: f64, settled: f64) -> (Vec<f64>, f64) {
     let text = SMOKE
         .replace("pressure = 5.0e3", &format!("pressure = {pressure:e}"))
-        .replace("strain = 5.0", "strain = 1.5")
+        .replace("strain = 5.0", &format!("strain = {strain:?}"))
         .replace("compaction_max_speed = 0.5", "compaction_max_speed = 0.2")
         // The seed's stiffness keeps the contacts Hertzian (small overlaps) at 50 kPa too.
         .replace("youngs_modulus = 1.0e7", "youngs_modulus = 1.0e8")
@@ -147,20 +148,22 @@ fn servo_envelope(pressure: f64) -> (Vec<f64>, f64) {
     let p_mean = s
         .series
         .iter()
-        .filter(|r| r.stage == 1 && r.strain > 0.5)
+        .filter(|r| r.stage == 1 && r.strain > settled)
         .map(|r| r.p_wall)
         .sum::<f64>()
         / s.series
             .iter()
-            .filter(|r| r.stage == 1 && r.strain > 0.5)
+            .filter(|r| r.stage == 1 && r.strain > settled)
             .count() as f64;
     (rms, p_mean)
 }
 
 #[test]
 fn servo_has_no_growing_oscillation_at_default_tenfold_and_tenth_pressure() {
-    for p in [5.0e3, 5.0e4, 5.0e2] {
-        let (rms, p_mean) = servo_envelope(p);
+    // At P/10 the wall stress of this small cell swings by ±50 % over 0.25 of strain, so its
+    // mean needs a longer window to be a measurement rather than a draw.
+    for (p, strain, settled) in [(5.0e3, 1.5, 0.5), (5.0e4, 1.5, 0.5), (5.0e2, 3.0, 1.0)] {
+        let (rms, p_mean) = servo_envelope(p, strain, settled);
         println!(
             "P = {p:e} Pa: plate v_z r.m.s. per quarter of the shear {rms:?} m/s, ⟨P_w⟩ = {p_mean:.4e} Pa"
         );
