@@ -6,6 +6,7 @@
 //! [`ExplorerApp::draw`], which also runs without a GPU (the picture is then skipped), so the
 //! state logic can be tested with a bare `egui::Context`.
 
+mod blit;
 pub mod sim_thread;
 
 use crate::analysis::grain::{FieldOptions, GrainFields, Slab as FlowSlab, grain_fields};
@@ -119,14 +120,21 @@ pub fn run_gui(args: GuiArgs) -> Result<()> {
 
 /// The GPU side of the 3-D view.
 struct GpuView {
+    /// 4× MSAA: every picture on a GPU; on a software rasterizer only still pictures.
     scene: SceneRenderer,
+    /// One sample: live pictures on a software rasterizer, where MSAA costs 20 ms a picture.
+    fast: SceneRenderer,
+    /// The adapter is a software rasterizer.
+    software: bool,
     view: wgpu::TextureView,
-    id: egui::TextureId,
+    blit: blit::BlitPipeline,
+    /// Draws `view` into the window (rebuilt with the texture).
+    source: blit::BlitSource,
     size: (u32, u32),
 }
 
-/// egui-wgpu expects user textures in `Rgba8Unorm` holding sRGB-encoded values (its shader
-/// does the gamma handling); the scene renderer writes sRGB-encoded values into non-sRGB targets.
+/// The view texture holds sRGB-encoded values in a non-sRGB format (what the scene renderer
+/// writes into non-sRGB targets); the blit decodes them for sRGB windows.
 const TEXTURE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
 fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> wgpu::TextureView {
@@ -147,6 +155,9 @@ fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> wgpu::TextureView {
         })
         .create_view(&wgpu::TextureViewDescriptor::default())
 }
+
+/// What the view texture shows: step, options, camera, size, antialiased.
+type RenderKey = (u64, ViewOptions, Camera, (u32, u32), bool);
 
 /// Pictures per second of the 3-D view while the simulation runs (default).
 pub const DEFAULT_VIEW_RATE: f32 = 5.0;
@@ -193,7 +204,7 @@ pub struct ExplorerApp {
     /// Follow the cell (default camera) until the user moves the camera.
     pub auto_camera: bool,
     gpu: Option<GpuView>,
-    rendered: Option<(u64, ViewOptions, Camera, (u32, u32))>,
+    rendered: Option<RenderKey>,
     /// Picked sphere's id (grains are renumbered as they move; ids stay).
     picked: Option<u32>,
     picked_fields: Option<(u64, GrainFields)>,
@@ -842,12 +853,10 @@ impl ExplorerApp {
         if let Some(rs) = gpu {
             self.render_texture(rs, size);
             if let Some(g) = &self.gpu {
-                ui.painter().image(
-                    g.id,
+                ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                     rect,
-                    Rect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0)),
-                    Color32::WHITE,
-                );
+                    g.source.clone(),
+                ));
             }
         }
         self.overlays(ui, rect);
@@ -856,7 +865,12 @@ impl ExplorerApp {
     fn render_texture(&mut self, rs: &egui_wgpu::RenderState, size: (u32, u32)) {
         let opts = self.effective_options();
         let step = self.snapshot().map_or(0, |s| s.step);
-        let key = (step, opts, self.camera, size);
+        // Antialiased unless a software rasterizer draws a live picture (the simulation runs or
+        // the camera moves); a picture that stays is redrawn antialiased.
+        let live = self.frame.as_ref().is_some_and(|f| f.running)
+            || self.camera_moved_at.elapsed() < INTERACTIVE;
+        let fine = !(live && self.gpu.as_ref().is_none_or(|g| g.software));
+        let key = (step, opts, self.camera, size, fine);
         if self.rendered.as_ref() == Some(&key) && self.gpu.as_ref().is_some_and(|g| g.size == size)
         {
             return;
@@ -865,27 +879,22 @@ impl ExplorerApp {
         match &mut self.gpu {
             None => {
                 let view = make_texture(device, size);
-                let id = rs.renderer.write().register_native_texture(
-                    device,
-                    &view,
-                    wgpu::FilterMode::Nearest,
-                );
+                let blit = blit::BlitPipeline::new(device, rs.target_format);
+                let source = blit.source(device, &view);
                 self.gpu = Some(GpuView {
                     scene: SceneRenderer::new(device, TEXTURE_FORMAT),
+                    fast: SceneRenderer::with_samples(device, TEXTURE_FORMAT, 1),
+                    software: rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
                     view,
-                    id,
+                    blit,
+                    source,
                     size,
                 });
             }
             Some(g) if g.size != size => {
                 g.view = make_texture(device, size);
+                g.source = g.blit.source(device, &g.view);
                 g.size = size;
-                rs.renderer.write().update_egui_texture_from_wgpu_texture(
-                    device,
-                    &g.view,
-                    wgpu::FilterMode::Nearest,
-                    g.id,
-                );
             }
             Some(_) => {}
         }
@@ -898,7 +907,8 @@ impl ExplorerApp {
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("fivefold explorer frame"),
         });
-        g.scene.render(
+        let renderer = if fine { &mut g.scene } else { &mut g.fast };
+        renderer.render(
             device,
             &rs.queue,
             &mut encoder,

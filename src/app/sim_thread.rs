@@ -268,12 +268,13 @@ impl SimHandle {
             .spawn(move || {
                 // The simulation gets its own workers, a notch below the window in priority:
                 // it still takes every idle cycle, but a frame the window needs is drawn at
-                // once instead of queueing behind a step.
+                // once instead of queueing behind a step. The workers inherit the notch; a
+                // second one (nice +10) let every wake-up of the window preempt a worker and
+                // stall its partner: −22 % instead of −15 % while watching.
                 lower_priority();
                 let pool = rayon::ThreadPoolBuilder::new()
                     .num_threads(rayon::current_num_threads())
                     .thread_name(|i| format!("fivefold-sim-{i}"))
-                    .start_handler(|_| lower_priority())
                     .build();
                 let mut sim = Sim::new(scene_text, file, running, l2, notify);
                 match pool {

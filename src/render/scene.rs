@@ -107,7 +107,7 @@ impl GrowBuffer {
 struct Targets {
     width: u32,
     height: u32,
-    color: wgpu::TextureView,
+    color: Option<wgpu::TextureView>,
     depth: wgpu::TextureView,
 }
 
@@ -117,6 +117,8 @@ struct Targets {
 /// depth targets (re-created only when the size changes).
 pub struct SceneRenderer {
     format: wgpu::TextureFormat,
+    /// Samples per pixel of the internal targets (1: no MSAA, drawn straight into the target).
+    samples: u32,
     sphere_pipeline: wgpu::RenderPipeline,
     capsule_pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
@@ -136,6 +138,18 @@ impl SceneRenderer {
     /// `target_format`: format of the views later passed to [`SceneRenderer::render`]
     /// (sRGB formats are handled: colours are converted so the picture looks the same).
     pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Self {
+        Self::with_samples(device, target_format, MSAA_SAMPLES)
+    }
+
+    /// As [`SceneRenderer::new`] with `samples` per pixel (1 or [`MSAA_SAMPLES`]). One sample
+    /// costs a quarter of the rasterizer's memory traffic: what a software rasterizer wants
+    /// while the camera moves; sphere edges are then aliased.
+    pub fn with_samples(
+        device: &wgpu::Device,
+        target_format: wgpu::TextureFormat,
+        samples: u32,
+    ) -> Self {
+        let samples = if samples <= 1 { 1 } else { MSAA_SAMPLES };
         let common = include_str!("shaders/common.wgsl");
         let sphere_src = format!("{common}\n{}", include_str!("shaders/sphere.wgsl"));
         let capsule_src = format!("{common}\n{}", include_str!("shaders/capsule.wgsl"));
@@ -223,9 +237,9 @@ impl SceneRenderer {
                     bias: Default::default(),
                 }),
                 multisample: wgpu::MultisampleState {
-                    count: MSAA_SAMPLES,
+                    count: samples,
                     mask: !0,
-                    alpha_to_coverage_enabled: a2c,
+                    alpha_to_coverage_enabled: a2c && samples > 1,
                 },
                 fragment: Some(wgpu::FragmentState {
                     module,
@@ -267,6 +281,7 @@ impl SceneRenderer {
 
         Self {
             format: target_format,
+            samples,
             sphere_pipeline,
             capsule_pipeline,
             globals,
@@ -316,7 +331,7 @@ impl SceneRenderer {
                     label: Some(label),
                     size,
                     mip_level_count: 1,
-                    sample_count: MSAA_SAMPLES,
+                    sample_count: self.samples,
                     dimension: wgpu::TextureDimension::D2,
                     format,
                     usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
@@ -327,8 +342,9 @@ impl SceneRenderer {
         self.targets = Some(Targets {
             width,
             height,
-            color: make("fivefold msaa colour", self.format),
-            depth: make("fivefold msaa depth", DEPTH_FORMAT),
+            // One sample: the target itself takes the colour.
+            color: (self.samples > 1).then(|| make("fivefold msaa colour", self.format)),
+            depth: make("fivefold depth", DEPTH_FORMAT),
         });
     }
 
@@ -496,9 +512,9 @@ impl SceneRenderer {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("fivefold scene"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &targets.color,
+                    view: targets.color.as_ref().unwrap_or(target),
                     depth_slice: None,
-                    resolve_target: Some(target),
+                    resolve_target: targets.color.as_ref().map(|_| target),
                     ops: wgpu::Operations {
                         load: wgpu::LoadOp::Clear(wgpu::Color {
                             r: bg[0],
@@ -506,7 +522,11 @@ impl SceneRenderer {
                             b: bg[2],
                             a: bg[3],
                         }),
-                        store: wgpu::StoreOp::Discard,
+                        store: if targets.color.is_some() {
+                            wgpu::StoreOp::Discard
+                        } else {
+                            wgpu::StoreOp::Store
+                        },
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
