@@ -312,8 +312,10 @@ impl RunState {
         }
     }
 
+    /// Shear strain of the shear stage so far (its final value once a run ends in shear).
     pub fn strain(&self) -> f64 {
-        if self.current_stage_code() == 1 && self.shear_height > 0.0 {
+        let sheared_last = self.finished && matches!(self.stages.last(), Some(Stage::Shear { .. }));
+        if (self.current_stage_code() == 1 || sheared_last) && self.shear_height > 0.0 {
             let v = self
                 .servo_plate
                 .map_or(0.0, |k| self.world.plates[k].velocity.y);
