@@ -226,7 +226,10 @@ impl ExplorerApp {
         args: &GuiArgs,
         notify: Option<Box<dyn Fn() + Send>>,
     ) -> ExplorerApp {
-        let sim = SimHandle::spawn(scene_text, file, !args.paused, notify);
+        // The benchmark starts the simulation itself once the window draws, so that it times
+        // the same stretch of the scene as the headless reference (which starts at step 0).
+        let running = !args.paused && args.bench_seconds.is_none();
+        let sim = SimHandle::spawn(scene_text, file, running, notify);
         let spf = args.steps_per_frame.unwrap_or(20).max(1);
         sim.send(SimCommand::StepsPerFrame(spf));
         ExplorerApp {
@@ -452,10 +455,8 @@ impl ExplorerApp {
             && let Some(f) = &self.frame
         {
             match b.start {
-                None if f.running && f.snapshot.step > 0 => {
-                    b.start = Some((Instant::now(), f.snapshot.step))
-                }
-                None => {}
+                None if f.running => b.start = Some((Instant::now(), f.snapshot.step)),
+                None => self.sim.send(SimCommand::Run),
                 Some((t0, s0)) => {
                     b.frames += 1;
                     if b.phase == BenchPhase::Orbit {
