@@ -189,7 +189,13 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
     // The benchmark's stated condition (issue #3): dt = 5 µs, whatever dt the run used.
     let dt = std::env::var("FIVEFOLD_BENCH_DT")
         .ok()
-        .and_then(|v| v.parse::<f64>().ok())
+        .map(|v| match v.parse::<f64>() {
+            Ok(dt) if dt.is_finite() && dt > 0.0 => Ok(dt),
+            _ => Err(anyhow::anyhow!(
+                "FIVEFOLD_BENCH_DT = `{v}`: expected a time step in seconds, finite and > 0"
+            )),
+        })
+        .transpose()?
         .unwrap_or(BENCH_SHEAR_DT);
     if dt != w.dt {
         println!(

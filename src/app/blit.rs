@@ -87,6 +87,8 @@ impl BlitPipeline {
                 buffers: &[],
             },
             primitive: wgpu::PrimitiveState::default(),
+            // eframe's pass as `run_gui` sets it up (and egui_kittest's): one sample, no depth
+            // buffer. Turning on `multisampling` or `depth_buffer` there must change this too.
             depth_stencil: None,
             multisample: wgpu::MultisampleState::default(),
             fragment: Some(wgpu::FragmentState {

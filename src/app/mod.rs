@@ -124,8 +124,6 @@ struct GpuView {
     scene: SceneRenderer,
     /// One sample: live pictures on a software rasterizer, where MSAA costs 20 ms a picture.
     fast: SceneRenderer,
-    /// The adapter is a software rasterizer.
-    software: bool,
     view: wgpu::TextureView,
     blit: blit::BlitPipeline,
     /// Draws `view` into the window (rebuilt with the texture).
@@ -456,6 +454,14 @@ impl ExplorerApp {
         {
             match b.start {
                 None if f.running => b.start = Some((Instant::now(), f.snapshot.step)),
+                None if f.error.is_some() || f.stage == "finished" => {
+                    println!(
+                        "window benchmark: the scene does not run ({})",
+                        f.error.as_deref().unwrap_or("finished")
+                    );
+                    ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                    self.bench = None;
+                }
                 None => self.sim.send(SimCommand::Run),
                 Some((t0, s0)) => {
                     b.frames += 1;
@@ -870,7 +876,8 @@ impl ExplorerApp {
         // the camera moves); a picture that stays is redrawn antialiased.
         let live = self.frame.as_ref().is_some_and(|f| f.running)
             || self.camera_moved_at.elapsed() < INTERACTIVE;
-        let fine = !(live && self.gpu.as_ref().is_none_or(|g| g.software));
+        let software = rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu;
+        let fine = !(live && software);
         let key = (step, opts, self.camera, size, fine);
         if self.rendered.as_ref() == Some(&key) && self.gpu.as_ref().is_some_and(|g| g.size == size)
         {
@@ -885,7 +892,6 @@ impl ExplorerApp {
                 self.gpu = Some(GpuView {
                     scene: SceneRenderer::new(device, TEXTURE_FORMAT),
                     fast: SceneRenderer::with_samples(device, TEXTURE_FORMAT, 1),
-                    software: rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu,
                     view,
                     blit,
                     source,

@@ -140,8 +140,10 @@ impl Grid {
 /// from each sphere's displacement the share `f(z₀)` of the plate's displacement `d` that an
 /// affine flow would give it, with f = clamp((z₀ − z_lo)/(z_hi − z_lo), 0, 1) of the build-time
 /// height z₀ (z bounded). For any two spheres, |Δx_i − Δx_j| ≤ |u_i| + |u_j| + |d|·|z₀_i − z₀_j|/H
-/// with u = Δx − f·d, H = z_hi − z_lo; a pair left out of the list was at least
-/// r_i + r_j + skin apart, so it cannot touch while 2·max|u| + |d|·(2 r_max + skin)/H < skin.
+/// with u = Δx − f·d, H = z_hi − z_lo. A pair left out of the list was s₀ ≥ r_i + r_j + skin
+/// apart, so it is now at least s₀(1 − |d|/H) − 2·max|u| apart, which grows with s₀ (the test
+/// below implies |d| < H): at s₀ = r_i + r_j + skin it cannot touch while
+/// 2·max|u| + |d|·(2 r_max + skin)/H < skin, nor at any larger s₀.
 /// With d = 0 this is the usual max|Δx| < skin/2.
 #[derive(Clone, Debug, Default)]
 pub struct Carry {

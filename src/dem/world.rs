@@ -408,10 +408,13 @@ impl World {
     fn move_plates(&mut self) -> f64 {
         let have_ref = self.nlist.reference.len() == self.pos.len();
         for plate in &mut self.plates {
-            plate.origin += plate.velocity * self.dt;
-            for k in 0..plate.count {
-                let s = plate.first + k;
-                self.pos[s] = self.domain.wrap(plate.origin + plate.offsets[k]);
+            let d = plate.velocity * self.dt;
+            plate.origin += d;
+            // Not wrapped here: a plate sphere crossing the box edge between rebuilds would
+            // leave its pairs' frozen periodic images one box length off (its contacts
+            // vanish). Rebuilds put it back at wrap(origin + offset).
+            for s in plate.first..plate.first + plate.count {
+                self.pos[s] += d;
                 self.vel[s] = plate.velocity;
             }
         }

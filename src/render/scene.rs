@@ -490,7 +490,12 @@ impl SceneRenderer {
             eye: [eye.x, eye.y, eye.z, 1.0],
             cam_up: [up.x, up.y, up.z, 0.0],
             light: [light.x, light.y, light.z, AMBIENT],
-            params: [if srgb { 1.0 } else { 0.0 }, SPECULAR, SHININESS, 0.0],
+            params: [
+                if srgb { 1.0 } else { 0.0 },
+                SPECULAR,
+                SHININESS,
+                if self.samples > 1 { 0.0 } else { 0.5 },
+            ],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
 

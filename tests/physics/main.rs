@@ -5,3 +5,4 @@ mod conservation;
 mod convergence;
 mod extreme;
 mod impacts;
+mod plates;

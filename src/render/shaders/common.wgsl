@@ -12,7 +12,8 @@ struct Globals {
     // xyz: unit vector towards the light (world), w: ambient fraction
     light: vec4<f32>,
     // x: 1 if the target is sRGB (convert colours to linear), y: specular strength,
-    // z: specular exponent, w: unused
+    // z: specular exponent, w: edge coverage below which a fragment is dropped (0 with MSAA,
+    // where alpha-to-coverage takes the partial ones; 0.5 with one sample)
     params: vec4<f32>,
 };
 

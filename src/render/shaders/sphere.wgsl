@@ -88,7 +88,7 @@ fn fs_sphere(in: SphereOut) -> FsOut {
     let edge = in.radius - dist;
     let fw = max(fwidth(edge), 1e-20);
     let cov = clamp(edge / fw + 0.5, 0.0, 1.0);
-    if (cov <= 0.0) {
+    if (cov <= g.params.w) {
         discard;
     }
     let h = sqrt(max(in.radius * in.radius - dist * dist, 0.0));
