@@ -45,8 +45,15 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
             }
             w.stage_times = Default::default();
             let builds0 = w.nlist.builds;
+            // Three consecutive thirds, each timed: the machine is shared, so the spread of
+            // the thirds (min–max) is printed beside the whole run's figure.
+            let third = (steps / 3).max(1);
+            let mut thirds = Vec::with_capacity(3);
             let t0 = Instant::now();
             for k in 0..steps {
+                if k % third == 0 && thirds.len() < 3 {
+                    thirds.push((Instant::now(), k));
+                }
                 w.step()?;
                 if let Some(v) = shake
                     && k % 50 == 0
@@ -56,10 +63,21 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
             }
             let wall = t0.elapsed().as_secs_f64();
             let rate = w.len() as f64 * steps as f64 / wall;
+            let mut part_rates: Vec<f64> = thirds
+                .iter()
+                .enumerate()
+                .map(|(n, &(t, k))| {
+                    let (t_end, k_end) = thirds.get(n + 1).copied().unwrap_or((Instant::now(), steps));
+                    w.len() as f64 * (k_end - k) as f64 / (t_end - t).as_secs_f64()
+                })
+                .collect();
+            part_rates.sort_by(f64::total_cmp);
             println!(
-                "{label}: {threads} thread(s): {steps} steps of {} spheres in {wall:.2} s → {:.2} M particle-steps/s ({} neighbour rebuilds, {:.1} contacts and {:.1} listed pairs per grain)",
+                "{label}: {threads} thread(s): {steps} steps of {} spheres in {wall:.2} s → {:.2} M particle-steps/s (thirds {:.2}–{:.2} M; {} neighbour rebuilds, {:.1} contacts and {:.1} listed pairs per grain)",
                 w.len(),
                 rate / 1e6,
+                part_rates[0] / 1e6,
+                part_rates[part_rates.len() - 1] / 1e6,
                 w.nlist.builds - builds0,
                 2.0 * w.last_contacts as f64 / w.n_free as f64,
                 2.0 * w.nlist.pairs.len() as f64 / w.n_free as f64
