@@ -443,6 +443,14 @@ impl ExplorerApp {
     /// view. `gpu` is eframe's wgpu state (None: no picture, e.g. in tests).
     pub fn draw(&mut self, ui: &mut egui::Ui, gpu: Option<&egui_wgpu::RenderState>) {
         self.poll();
+        // While the camera moves on a software rasterizer, egui's shapes go without their
+        // feathered (antialiased) edges: 2 ms of rasterizing and 1 ms of tessellating a frame.
+        let software =
+            gpu.is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
+        let feather = !(software && self.camera_moved_at.elapsed() < INTERACTIVE);
+        if ui.ctx().tessellation_options(|o| o.feathering) != feather {
+            ui.ctx().tessellation_options_mut(|o| o.feathering = feather);
+        }
         // Frame counter and benchmark.
         self.fps.1 += 1;
         let el = self.fps.0.elapsed().as_secs_f64();
