@@ -449,7 +449,8 @@ impl ExplorerApp {
             gpu.is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
         let feather = !(software && self.camera_moved_at.elapsed() < INTERACTIVE);
         if ui.ctx().tessellation_options(|o| o.feathering) != feather {
-            ui.ctx().tessellation_options_mut(|o| o.feathering = feather);
+            ui.ctx()
+                .tessellation_options_mut(|o| o.feathering = feather);
         }
         // Frame counter and benchmark.
         self.fps.1 += 1;
