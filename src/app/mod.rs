@@ -191,6 +191,8 @@ pub struct ExplorerApp {
     pub view_rate: f32,
     /// When the user (or the benchmark) last moved the camera.
     camera_moved_at: Instant,
+    /// The window draws with a software rasterizer (set each frame from eframe's adapter).
+    software: bool,
     pub opts: ViewOptions,
     /// Slab settings kept while the slab is off.
     pub slab_on: bool,
@@ -273,6 +275,7 @@ impl ExplorerApp {
                 frames: 0,
             }),
             camera_moved_at: Instant::now() - INTERACTIVE,
+            software: false,
             screenshot_renderer: None,
         }
     }
@@ -354,6 +357,11 @@ impl ExplorerApp {
             self.view = Some((s.step, opts, v));
         }
         self.view.as_ref().map(|v| &v.2)
+    }
+
+    /// The camera moved within the last `INTERACTIVE`: pictures are drawn the cheap way.
+    fn camera_moving(&self) -> bool {
+        self.camera_moved_at.elapsed() < INTERACTIVE
     }
 
     /// Whether a newer snapshot waits for its turn in the view.
@@ -445,9 +453,9 @@ impl ExplorerApp {
         self.poll();
         // While the camera moves on a software rasterizer, egui's shapes go without their
         // feathered (antialiased) edges: 2 ms of rasterizing and 1 ms of tessellating a frame.
-        let software =
+        self.software =
             gpu.is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
-        let feather = !(software && self.camera_moved_at.elapsed() < INTERACTIVE);
+        let feather = !(self.software && self.camera_moving());
         if ui.ctx().tessellation_options(|o| o.feathering) != feather {
             ui.ctx()
                 .tessellation_options_mut(|o| o.feathering = feather);
@@ -553,7 +561,7 @@ impl ExplorerApp {
             ui.ctx()
                 .request_repaint_after(Duration::from_secs_f32(left));
         }
-        if self.camera_moved_at.elapsed() < INTERACTIVE {
+        if self.camera_moving() {
             // Back to full resolution once the camera rests.
             ui.ctx().request_repaint_after(INTERACTIVE);
         }
@@ -856,11 +864,7 @@ impl ExplorerApp {
             return;
         }
         // Half resolution while the camera moves: a quarter of the pixels to rasterize.
-        let scale = if self.camera_moved_at.elapsed() < INTERACTIVE {
-            0.5
-        } else {
-            1.0
-        };
+        let scale = if self.camera_moving() { 0.5 } else { 1.0 };
         let ppp = ui.ctx().pixels_per_point() * scale;
         let size = (
             ((rect.width() * ppp) as u32).max(1),
@@ -883,10 +887,8 @@ impl ExplorerApp {
         let step = self.snapshot().map_or(0, |s| s.step);
         // Antialiased unless a software rasterizer draws a live picture (the simulation runs or
         // the camera moves); a picture that stays is redrawn antialiased.
-        let live = self.frame.as_ref().is_some_and(|f| f.running)
-            || self.camera_moved_at.elapsed() < INTERACTIVE;
-        let software = rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu;
-        let fine = !(live && software);
+        let live = self.frame.as_ref().is_some_and(|f| f.running) || self.camera_moving();
+        let fine = !(live && self.software);
         let key = (step, opts, self.camera, size, fine);
         if self.rendered.as_ref() == Some(&key) && self.gpu.as_ref().is_some_and(|g| g.size == size)
         {

@@ -270,9 +270,9 @@ impl World {
         if !self.carry.is_current(&self.nlist, self.pos.len()) {
             self.fit_carry();
         }
-        let plates = self.move_plates();
+        self.move_plates();
         let carried = self.carried();
-        let moved = plates.max(self.kick_drift(carried));
+        let moved = self.plate_drift(carried).max(self.kick_drift(carried));
         let t1 = Instant::now();
         let limit2 = self.carry.limit2(self.nlist.skin, carried);
         if moved > limit2 || self.nlist.reference.len() != self.pos.len() {
@@ -403,10 +403,8 @@ impl World {
             });
     }
 
-    /// Moves plates rigidly; returns the largest squared displacement of a plate sphere since
-    /// the neighbour list was built, less what the carrying plate gives it.
-    fn move_plates(&mut self) -> f64 {
-        let have_ref = self.nlist.reference.len() == self.pos.len();
+    /// Moves plates rigidly.
+    fn move_plates(&mut self) {
         for plate in &mut self.plates {
             let d = plate.velocity * self.dt;
             plate.origin += d;
@@ -418,10 +416,14 @@ impl World {
                 self.vel[s] = plate.velocity;
             }
         }
-        if !have_ref {
+    }
+
+    /// The largest squared displacement of a plate sphere since the neighbour list was built,
+    /// less what the carrying plate (displaced by `carried`) gives it.
+    fn plate_drift(&self, carried: DVec3) -> f64 {
+        if self.nlist.reference.len() != self.pos.len() {
             return 0.0;
         }
-        let carried = self.carried();
         let mut worst = 0.0f64;
         for plate in &self.plates {
             for s in plate.first..plate.first + plate.count {
