@@ -7,6 +7,7 @@
 //! state logic can be tested with a bare `egui::Context`.
 
 mod blit;
+mod picture;
 pub mod sim_thread;
 
 use crate::analysis::grain::{FieldOptions, GrainFields, Slab as FlowSlab, grain_fields};
@@ -121,9 +122,11 @@ pub fn run_gui(args: GuiArgs) -> Result<()> {
 /// The GPU side of the 3-D view.
 struct GpuView {
     /// 4× MSAA: every picture on a GPU; on a software rasterizer only still pictures.
-    scene: SceneRenderer,
+    /// Made on first use: a software rasterizer draws in the picture thread.
+    scene: Option<SceneRenderer>,
     /// One sample: live pictures on a software rasterizer, where MSAA costs 20 ms a picture.
-    fast: SceneRenderer,
+    fast: Option<SceneRenderer>,
+    texture: wgpu::Texture,
     view: wgpu::TextureView,
     blit: blit::BlitPipeline,
     /// Draws `view` into the window (rebuilt with the texture).
@@ -131,31 +134,44 @@ struct GpuView {
     size: (u32, u32),
 }
 
+impl GpuView {
+    /// Makes the view texture `size` pixels (a new texture when the size changes).
+    fn resize(&mut self, device: &wgpu::Device, size: (u32, u32)) {
+        if self.size != size {
+            (self.texture, self.view) = make_texture(device, size);
+            self.source = self.blit.source(device, &self.view);
+            self.size = size;
+        }
+    }
+}
+
 /// The view texture holds sRGB-encoded values in a non-sRGB format (what the scene renderer
 /// writes into non-sRGB targets); the blit decodes them for sRGB windows.
 const TEXTURE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 
-fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> wgpu::TextureView {
-    device
-        .create_texture(&wgpu::TextureDescriptor {
-            label: Some("fivefold explorer view"),
-            size: wgpu::Extent3d {
-                width: size.0,
-                height: size.1,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: TEXTURE_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &[],
-        })
-        .create_view(&wgpu::TextureViewDescriptor::default())
+fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> (wgpu::Texture, wgpu::TextureView) {
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("fivefold explorer view"),
+        size: wgpu::Extent3d {
+            width: size.0,
+            height: size.1,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: TEXTURE_FORMAT,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+    (texture, view)
 }
 
 /// What the view texture shows: step, options, camera, size, antialiased.
-type RenderKey = (u64, ViewOptions, Camera, (u32, u32), bool);
+type RenderKey = picture::PictureKey;
 
 /// Pictures per second of the 3-D view while the simulation runs (default).
 pub const DEFAULT_VIEW_RATE: f32 = 5.0;
@@ -175,6 +191,8 @@ struct Bench {
     phase: BenchPhase,
     start: Option<(Instant, u64)>,
     frames: u64,
+    /// `pictures_shown` when the phase started.
+    pictures0: u64,
 }
 
 /// The explorer window's state.
@@ -199,12 +217,18 @@ pub struct ExplorerApp {
     pub slab: Slab,
     pub auto_range: bool,
     pub manual_range: (f32, f32),
-    view: Option<(u64, ViewOptions, ViewData)>,
+    view: Option<(u64, ViewOptions, Arc<ViewData>)>,
     pub camera: Camera,
     /// Follow the cell (default camera) until the user moves the camera.
     pub auto_camera: bool,
     gpu: Option<GpuView>,
     rendered: Option<RenderKey>,
+    /// Pictures the view has shown (each a new `rendered`), and how many of them came from
+    /// the picture thread.
+    pictures_shown: u64,
+    threaded_pictures: u64,
+    /// On a software rasterizer, pictures are drawn in their own thread on their own device.
+    pictures: Option<picture::PictureThread>,
     /// Picked sphere's id (grains are renumbered as they move; ids stay).
     picked: Option<u32>,
     picked_fields: Option<(u64, GrainFields)>,
@@ -259,6 +283,9 @@ impl ExplorerApp {
             auto_camera: true,
             gpu: None,
             rendered: None,
+            pictures_shown: 0,
+            threaded_pictures: 0,
+            pictures: None,
             picked: None,
             picked_fields: None,
             vy_profile: (u64::MAX, vec![]),
@@ -273,6 +300,7 @@ impl ExplorerApp {
                 phase: BenchPhase::Watch,
                 start: None,
                 frames: 0,
+                pictures0: 0,
             }),
             camera_moved_at: Instant::now() - INTERACTIVE,
             software: false,
@@ -354,9 +382,9 @@ impl ExplorerApp {
             if self.auto_range {
                 self.manual_range = v.range;
             }
-            self.view = Some((s.step, opts, v));
+            self.view = Some((s.step, opts, Arc::new(v)));
         }
-        self.view.as_ref().map(|v| &v.2)
+        self.view.as_ref().map(|v| &*v.2)
     }
 
     /// The camera moved within the last `INTERACTIVE`: pictures are drawn the cheap way.
@@ -456,6 +484,8 @@ impl ExplorerApp {
         self.software =
             gpu.is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
         let feather = !(self.software && self.camera_moving());
+        // ... and the simulation steps on its background workers, a notch further down.
+        self.sim.set_yielding(self.software && self.camera_moving());
         if ui.ctx().tessellation_options(|o| o.feathering) != feather {
             ui.ctx()
                 .tessellation_options_mut(|o| o.feathering = feather);
@@ -470,7 +500,10 @@ impl ExplorerApp {
             && let Some(f) = &self.frame
         {
             match b.start {
-                None if f.running => b.start = Some((Instant::now(), f.snapshot.step)),
+                None if f.running => {
+                    b.start = Some((Instant::now(), f.snapshot.step));
+                    b.pictures0 = self.pictures_shown;
+                }
                 None if f.error.is_some() || f.stage == "finished" => {
                     println!(
                         "window benchmark: the scene does not run ({})",
@@ -496,9 +529,10 @@ impl ExplorerApp {
                             BenchPhase::Orbit => "orbiting the camera every frame".to_string(),
                         };
                         println!(
-                            "window, {what}: {} frames in {el:.2} s = {:.1} frames/s; simulation {:.1} steps/s ({} grains, view {}×{} px)",
+                            "window, {what}: {} frames in {el:.2} s = {:.1} frames/s, {:.1} new pictures/s; simulation {:.1} steps/s ({} grains, view {}×{} px)",
                             b.frames,
                             b.frames as f64 / el,
+                            (self.pictures_shown - b.pictures0) as f64 / el,
                             (f.snapshot.step - s0) as f64 / el,
                             f.snapshot.n_free,
                             self.view_size.x as u32,
@@ -508,6 +542,7 @@ impl ExplorerApp {
                             b.phase = BenchPhase::Orbit;
                             b.start = Some((Instant::now(), f.snapshot.step));
                             b.frames = 0;
+                            b.pictures0 = self.pictures_shown;
                         } else {
                             ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
                             self.bench = None;
@@ -871,7 +906,7 @@ impl ExplorerApp {
             ((rect.height() * ppp) as u32).max(1),
         );
         if let Some(rs) = gpu {
-            self.render_texture(rs, size);
+            self.render_texture(ui, rs, size);
             if let Some(g) = &self.gpu {
                 ui.painter().add(egui_wgpu::Callback::new_paint_callback(
                     rect,
@@ -882,7 +917,7 @@ impl ExplorerApp {
         self.overlays(ui, rect);
     }
 
-    fn render_texture(&mut self, rs: &egui_wgpu::RenderState, size: (u32, u32)) {
+    fn render_texture(&mut self, ui: &egui::Ui, rs: &egui_wgpu::RenderState, size: (u32, u32)) {
         let opts = self.effective_options();
         let step = self.snapshot().map_or(0, |s| s.step);
         // Antialiased unless a software rasterizer draws a live picture (the simulation runs or
@@ -890,31 +925,35 @@ impl ExplorerApp {
         let live = self.frame.as_ref().is_some_and(|f| f.running) || self.camera_moving();
         let fine = !(live && self.software);
         let key = (step, opts, self.camera, size, fine);
+        let device = &rs.device;
+        if self.gpu.is_none() {
+            let (texture, view) = make_texture(device, size);
+            let blit = blit::BlitPipeline::new(device, rs.target_format);
+            let source = blit.source(device, &view);
+            self.gpu = Some(GpuView {
+                scene: None,
+                fast: None,
+                texture,
+                view,
+                blit,
+                source,
+                size,
+            });
+        }
+        // While the camera moves, a software rasterizer draws the pictures in the picture
+        // thread, off the window frame's critical path; a picture that stays (or one a frame
+        // per new snapshot while watching) costs less drawn in the frame, where it takes one
+        // window frame instead of two.
+        if self.software
+            && (self.camera_moving() || !self.picture_ready())
+            && !self.pictures.as_ref().is_some_and(|p| p.failed())
+        {
+            self.show_picture(ui, rs, key);
+            return;
+        }
         if self.rendered.as_ref() == Some(&key) && self.gpu.as_ref().is_some_and(|g| g.size == size)
         {
             return;
-        }
-        let device = &rs.device;
-        match &mut self.gpu {
-            None => {
-                let view = make_texture(device, size);
-                let blit = blit::BlitPipeline::new(device, rs.target_format);
-                let source = blit.source(device, &view);
-                self.gpu = Some(GpuView {
-                    scene: SceneRenderer::new(device, TEXTURE_FORMAT),
-                    fast: SceneRenderer::with_samples(device, TEXTURE_FORMAT, 1),
-                    view,
-                    blit,
-                    source,
-                    size,
-                });
-            }
-            Some(g) if g.size != size => {
-                g.view = make_texture(device, size);
-                g.source = g.blit.source(device, &g.view);
-                g.size = size;
-            }
-            Some(_) => {}
         }
         let camera = self.camera;
         let Some((_, _, view)) = self.view.as_ref() else {
@@ -922,10 +961,17 @@ impl ExplorerApp {
         };
         let frame = view.frame(&opts, camera);
         let g = self.gpu.as_mut().expect("created above");
+        g.resize(device, size);
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("fivefold explorer frame"),
         });
-        let renderer = if fine { &mut g.scene } else { &mut g.fast };
+        let renderer = if fine {
+            g.scene
+                .get_or_insert_with(|| SceneRenderer::new(device, TEXTURE_FORMAT))
+        } else {
+            g.fast
+                .get_or_insert_with(|| SceneRenderer::with_samples(device, TEXTURE_FORMAT, 1))
+        };
         renderer.render(
             device,
             &rs.queue,
@@ -937,6 +983,57 @@ impl ExplorerApp {
         );
         rs.queue.submit([encoder.finish()]);
         self.rendered = Some(key);
+        self.pictures_shown += 1;
+    }
+
+    /// Software rasterizer: shows the newest picture from the picture thread and asks it for
+    /// `key` when that is not what the view shows.
+    fn show_picture(&mut self, ui: &egui::Ui, rs: &egui_wgpu::RenderState, key: RenderKey) {
+        let pictures = self.pictures.get_or_insert_with(|| {
+            let ctx = ui.ctx().clone();
+            // A zero-delay request repaints twice (egui lets responses settle); one is enough.
+            picture::PictureThread::spawn(Box::new(move || {
+                ctx.request_repaint_after(Duration::from_millis(1))
+            }))
+        });
+        if let Some(p) = pictures.take()
+            && let Ok(img) = &p.image
+            && let Some(g) = self.gpu.as_mut()
+        {
+            g.resize(&rs.device, img.dimensions());
+            rs.queue.write_texture(
+                g.texture.as_image_copy(),
+                img.as_raw(),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(4 * img.width()),
+                    rows_per_image: None,
+                },
+                wgpu::Extent3d {
+                    width: img.width(),
+                    height: img.height(),
+                    depth_or_array_layers: 1,
+                },
+            );
+            self.rendered = Some(p.key);
+            self.pictures_shown += 1;
+            self.threaded_pictures += 1;
+        }
+        if self.rendered.as_ref() != Some(&key)
+            && let Some((_, _, view)) = self.view.as_ref()
+        {
+            pictures.request(key, view);
+        }
+    }
+
+    /// Pictures drawn in the picture thread and shown so far.
+    pub fn threaded_pictures(&self) -> u64 {
+        self.threaded_pictures
+    }
+
+    /// Whether the view shows what it should (no picture pending in the picture thread).
+    pub fn picture_ready(&self) -> bool {
+        !self.pictures.as_ref().is_some_and(|p| p.busy())
     }
 
     /// Colour bar and the picked grain's outline, painted by egui over the picture.

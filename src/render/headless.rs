@@ -24,6 +24,8 @@ pub struct Renderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
     scene: SceneRenderer,
+    /// One sample per pixel, made on first use (see [`Renderer::render_rgba_samples`]).
+    fast: Option<SceneRenderer>,
     readback: Option<Readback>,
     last_stats: SceneStats,
     // Kept alive for the lifetime of the device.
@@ -90,6 +92,7 @@ impl Renderer {
             device,
             queue,
             scene,
+            fast: None,
             readback: None,
             last_stats: SceneStats::default(),
             _instance: instance,
@@ -182,6 +185,18 @@ impl Renderer {
         width: u32,
         height: u32,
     ) -> Result<image::RgbaImage, RenderError> {
+        self.render_rgba_samples(frame, width, height, super::MSAA_SAMPLES)
+    }
+
+    /// As [`Renderer::render_rgba`] with `samples` per pixel: 1 (no antialiasing, a quarter
+    /// of the rasterizer's work) or [`super::MSAA_SAMPLES`].
+    pub fn render_rgba_samples(
+        &mut self,
+        frame: &Frame,
+        width: u32,
+        height: u32,
+        samples: u32,
+    ) -> Result<image::RgbaImage, RenderError> {
         let max = self.device.limits().max_texture_dimension_2d;
         if width == 0 || height == 0 || width > max || height > max {
             return Err(RenderError::InvalidSize(width, height));
@@ -194,7 +209,13 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("fivefold frame"),
             });
-        self.last_stats = self.scene.render(
+        let scene = if samples > 1 {
+            &mut self.scene
+        } else {
+            self.fast
+                .get_or_insert_with(|| SceneRenderer::with_samples(&self.device, FORMAT, 1))
+        };
+        self.last_stats = scene.render(
             &self.device,
             &self.queue,
             &mut encoder,

@@ -16,7 +16,12 @@ const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 /// Shading constants (shared with the shaders through the uniform buffer).
 pub(crate) const AMBIENT: f32 = 0.25;
 pub(crate) const SPECULAR: f32 = 0.18;
+/// Specular exponent; the shaders compute it as six squarings (`pow64` in common.wgsl).
 pub(crate) const SHININESS: f32 = 64.0;
+const _: () = assert!(
+    SHININESS == 64.0,
+    "common.wgsl's pow64 hard-codes the exponent"
+);
 /// Light direction in camera coordinates (right, up, back-towards-eye), normalised on use.
 pub(crate) const LIGHT_CAM: [f32; 3] = [0.3, 0.5, 1.0];
 
@@ -244,7 +249,10 @@ impl SceneRenderer {
                 fragment: Some(wgpu::FragmentState {
                     module,
                     entry_point: Some(fs),
-                    compilation_options: Default::default(),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &[("SRGB_TARGET", f64::from(u8::from(target_format.is_srgb())))],
+                        ..Default::default()
+                    },
                     targets: &[Some(wgpu::ColorTargetState {
                         format: target_format,
                         blend: None,
@@ -490,12 +498,7 @@ impl SceneRenderer {
             eye: [eye.x, eye.y, eye.z, 1.0],
             cam_up: [up.x, up.y, up.z, 0.0],
             light: [light.x, light.y, light.z, AMBIENT],
-            params: [
-                if srgb { 1.0 } else { 0.0 },
-                SPECULAR,
-                SHININESS,
-                if self.samples > 1 { 0.0 } else { 0.5 },
-            ],
+            params: [0.0, SPECULAR, 0.0, if self.samples > 1 { 0.0 } else { 0.5 }],
         };
         queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
 

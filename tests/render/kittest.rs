@@ -153,3 +153,59 @@ fn kittest_clicking_a_grain_shows_its_id() {
         "the inspector shows id {id}"
     );
 }
+
+#[test]
+fn kittest_dragging_the_view_orbits_with_pictures_from_the_picture_thread() {
+    let mut h = harness();
+    step_until(&mut h, |app| app.picture_ready());
+    let before = h.render().expect("render the window");
+    let view = h.get_by_label("3-D view").rect();
+    let c = view.center();
+    // Drag left to right across the view, a frame per move, as a mouse would.
+    h.hover_at(c);
+    h.drag_at(c);
+    h.step();
+    for k in 1..=6 {
+        h.hover_at(c + egui::vec2(20.0 * k as f32, 0.0));
+        h.step();
+    }
+    h.drop_at(c + egui::vec2(120.0, 0.0));
+    // While the camera moves, a software rasterizer's pictures come from the picture thread.
+    let t0 = Instant::now();
+    loop {
+        h.step();
+        let app = h.state();
+        if app.threaded_pictures() > 0 && app.picture_ready() {
+            break;
+        }
+        assert!(t0.elapsed() < T, "no picture came from the picture thread");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let moving = h.render().expect("render the window");
+    // Once the camera rests, the window draws the same view itself, antialiased.
+    std::thread::sleep(Duration::from_millis(400));
+    let drawn = h.state().threaded_pictures();
+    step_until(&mut h, |app| app.picture_ready());
+    h.step();
+    let rested = h.render().expect("render the window");
+    assert_eq!(
+        h.state().threaded_pictures(),
+        drawn,
+        "a resting camera's picture is drawn in the window's frame"
+    );
+    if let Some(dir) = std::env::var_os("FIVEFOLD_TEST_PNG") {
+        let dir = std::path::PathBuf::from(dir);
+        moving.save(dir.join("kittest_orbit_moving.png")).unwrap();
+        rested.save(dir.join("kittest_orbit_rested.png")).unwrap();
+    }
+    let (x0, y0) = (view.min.x as u32 + 10, view.min.y as u32 + 10);
+    let (w, ht) = (view.width() as u32 - 120, view.height() as u32 - 20);
+    let turned = difference(&before, &rested, x0, y0, w, ht);
+    let same = difference(&moving, &rested, x0, y0, w, ht);
+    assert!(turned > 5.0, "the drag did not turn the view: {turned:.2}");
+    // The thread's picture shows the same view (at half resolution, one sample per pixel).
+    assert!(
+        same < 0.4 * turned,
+        "the picture thread's view differs from the window's: {same:.2} vs {turned:.2} for the turn"
+    );
+}

@@ -11,13 +11,28 @@ struct Globals {
     cam_up: vec4<f32>,
     // xyz: unit vector towards the light (world), w: ambient fraction
     light: vec4<f32>,
-    // x: 1 if the target is sRGB (convert colours to linear), y: specular strength,
-    // z: specular exponent, w: edge coverage below which a fragment is dropped (0 with MSAA,
+    // x: unused, y: specular strength, z: unused, w: edge coverage below which a fragment is dropped (0 with MSAA,
     // where alpha-to-coverage takes the partial ones; 0.5 with one sample)
     params: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> g: Globals;
+
+// Set per pipeline: the target is sRGB (colours are converted to linear). A constant rather than
+// a uniform so that the conversion's pow() is compiled out where it is not needed: a software
+// rasterizer runs both sides of a uniform branch.
+override SRGB_TARGET: bool = false;
+
+// x^64 (the specular exponent, `SHININESS` on the Rust side) by six squarings: a software
+// rasterizer spends far more on pow() (exp2 and log2) than on the rest of the shading.
+fn pow64(x: f32) -> f32 {
+    let x2 = x * x;
+    let x4 = x2 * x2;
+    let x8 = x4 * x4;
+    let x16 = x8 * x8;
+    let x32 = x16 * x16;
+    return x32 * x32;
+}
 
 fn srgb_to_linear(c: vec3<f32>) -> vec3<f32> {
     let lo = c / 12.92;
@@ -38,9 +53,9 @@ fn shade(base: vec3<f32>, n: vec3<f32>, v: vec3<f32>) -> vec3<f32> {
     let amb = g.light.w;
     let diff = max(dot(n, l), 0.0);
     let hv = normalize(l + v);
-    let spec = g.params.y * pow(max(dot(n, hv), 0.0), g.params.z);
+    let spec = g.params.y * pow64(max(dot(n, hv), 0.0));
     let c = clamp(base * (amb + (1.0 - amb) * diff) + vec3<f32>(spec), vec3<f32>(0.0), vec3<f32>(1.0));
-    if (g.params.x > 0.5) {
+    if (SRGB_TARGET) {
         return srgb_to_linear(c);
     }
     return c;
