@@ -17,7 +17,9 @@ pub fn cmd_bench(which: &str, steps: u64, grains: usize, checkpoint: Option<&Pat
             checkpoint.unwrap_or(Path::new("out/paper/checkpoint.bin")),
         ),
         "tess" => tess_bench(grains),
-        other => bail!("unknown benchmark `{other}` (known: engine, shear, tess)"),
+        #[cfg(feature = "render")]
+        "render" => render_bench(steps),
+        other => bail!("unknown benchmark `{other}` (known: engine, shear, tess, render)"),
     }
 }
 
@@ -285,6 +287,77 @@ fn tess_bench(grains: usize) -> Result<()> {
             "tess: {} cells, {threads} thread(s): best of 5 {:.1} ms",
             pos.len(),
             best * 1e3
+        );
+    }
+    Ok(())
+}
+
+/// The explorer's pictures of the default scene (LFFS colours, strong network, after `steps`
+/// steps) at its view sizes, drawn and read back on the first adapter (lavapipe without a GPU):
+/// median of 20 after 3 warm-ups, and the view's preparation (colour values, network).
+#[cfg(feature = "render")]
+fn render_bench(steps: u64) -> Result<()> {
+    use crate::render::view::{ColorBy, ViewOptions, build_view};
+    let scene = crate::scene::Scene::parse(crate::scene::DEFAULT_SCENE, "default.toml")?;
+    let (mut state, _) = crate::run::start(&scene, "default.toml", crate::scene::DEFAULT_SCENE)?;
+    for _ in 0..steps.min(20_000) {
+        if !state.advance()? {
+            break;
+        }
+    }
+    let snap = state.snapshot();
+    let opts = ViewOptions {
+        color_by: ColorBy::Lffs,
+        show_strong: true,
+        ..ViewOptions::default()
+    };
+    let median = |mut v: Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let t = (0..5)
+        .map(|_| {
+            let t0 = Instant::now();
+            std::hint::black_box(build_view(&snap, &opts));
+            t0.elapsed().as_secs_f64()
+        })
+        .collect();
+    println!(
+        "render: view of step {} ({} spheres): colour values and network in {:.1} ms",
+        snap.step,
+        snap.len(),
+        median(t) * 1e3
+    );
+    let view = build_view(&snap, &opts);
+    let mut frame = view.frame(&opts, view.default_camera());
+    frame.colorbar = None;
+    let mut r = crate::render::Renderer::new_headless()?;
+    for (w, h, samples, what) in [
+        (980, 717, 1, "live picture, one sample"),
+        (490, 358, 1, "camera moving, half resolution"),
+        (
+            980,
+            717,
+            crate::render::MSAA_SAMPLES,
+            "still picture, 4× MSAA",
+        ),
+    ] {
+        let mut t = Vec::new();
+        for k in 0..23 {
+            let t0 = Instant::now();
+            std::hint::black_box(r.render_rgba_samples(&frame, w, h, samples)?);
+            if k >= 3 {
+                t.push(t0.elapsed().as_secs_f64());
+            }
+        }
+        let st = r.last_stats();
+        println!(
+            "render: {w}×{h}, {what}: {:.1} ms a picture ({} spheres and {} links after culling, {:.1} ms of it preparing instances; {})",
+            median(t) * 1e3,
+            st.spheres,
+            st.links,
+            st.prep_micros as f64 * 1e-3,
+            r.adapter_info()
         );
     }
     Ok(())

@@ -108,7 +108,8 @@ pub struct RunArgs {
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Which benchmark: `engine` (periodic box), `shear` (paper-size sheared cell).
+    /// Which benchmark: `engine` (periodic box), `shear` (paper-size sheared cell), `tess`
+    /// (tessellation), `render` (the explorer's pictures; `--steps` into the default scene).
     #[arg(default_value = "engine")]
     pub which: String,
     /// Steps to time per thread count.
