@@ -101,6 +101,9 @@ pub fn run_gui(args: GuiArgs) -> Result<()> {
     }
     let options = eframe::NativeOptions {
         renderer: eframe::Renderer::Wgpu,
+        // egui's dithering against banding costs 1 ms a frame on a software rasterizer, and
+        // the window has no smooth gradients to band.
+        dithering: false,
         viewport: egui::ViewportBuilder::default()
             .with_inner_size([1280.0, 800.0])
             .with_title("fivefold explorer"),
@@ -484,8 +487,6 @@ impl ExplorerApp {
         self.software =
             gpu.is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
         let feather = !(self.software && self.camera_moving());
-        // ... and the simulation steps on its background workers, a notch further down.
-        self.sim.set_yielding(self.software && self.camera_moving());
         if ui.ctx().tessellation_options(|o| o.feathering) != feather {
             ui.ctx()
                 .tessellation_options_mut(|o| o.feathering = feather);

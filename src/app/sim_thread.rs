@@ -201,7 +201,7 @@ pub struct SimFrame {
 }
 
 /// Raises the calling thread's nice value by 5 (Linux: per thread). Best effort.
-pub(crate) fn lower_priority() {
+fn lower_priority() {
     #[cfg(target_os = "linux")]
     // SAFETY: plain syscalls on the calling thread's own id; failure only leaves the priority.
     unsafe {
@@ -248,8 +248,6 @@ pub struct SimHandle {
     latest: Latest<SimFrame>,
     thread: Option<std::thread::JoinHandle<()>>,
     alive: Arc<AtomicBool>,
-    /// Set while the window needs the CPU more than usual (the camera moves).
-    yielding: Arc<AtomicBool>,
 }
 
 impl SimHandle {
@@ -264,8 +262,7 @@ impl SimHandle {
         let (tx, rx) = channel();
         let latest = Latest::default();
         let alive = Arc::new(AtomicBool::new(true));
-        let yielding = Arc::new(AtomicBool::new(false));
-        let (l2, a2, y2) = (latest.clone(), alive.clone(), yielding.clone());
+        let (l2, a2) = (latest.clone(), alive.clone());
         let thread = std::thread::Builder::new()
             .name("fivefold-sim".into())
             .spawn(move || {
@@ -279,19 +276,7 @@ impl SimHandle {
                     .num_threads(rayon::current_num_threads())
                     .thread_name(|i| format!("fivefold-sim-{i}"))
                     .build();
-                // Steps taken while the window asks the CPU for itself (the camera moves) run
-                // on a second set of workers one more notch down (nice +10): a frame then
-                // waits behind no simulation work at all. Same thread count, so the same
-                // trajectory bit for bit; a priority can be lowered but not raised back
-                // without privileges, hence two pools rather than one reniced.
-                let background = rayon::ThreadPoolBuilder::new()
-                    .num_threads(rayon::current_num_threads())
-                    .thread_name(|i| format!("fivefold-bg-{i}"))
-                    .start_handler(|_| lower_priority())
-                    .build()
-                    .ok();
                 let mut sim = Sim::new(scene_text, file, running, l2, notify);
-                sim.background = background.map(|p| (p, y2));
                 match pool {
                     Ok(pool) => pool.install(|| sim.serve(rx)),
                     Err(_) => sim.serve(rx),
@@ -304,14 +289,7 @@ impl SimHandle {
             latest,
             thread: Some(thread),
             alive,
-            yielding,
         }
-    }
-
-    /// Steps from now on run on the background workers (`true`, while the window needs the
-    /// CPU, e.g. the camera moves) or on the usual ones.
-    pub fn set_yielding(&self, on: bool) {
-        self.yielding.store(on, Ordering::Relaxed);
     }
 
     pub fn send(&self, c: SimCommand) {
@@ -372,8 +350,6 @@ struct Sim {
     rate_window: (Instant, u64),
     steps_per_s: f64,
     last_publish: Instant,
-    /// Lower-priority workers, and the window's request to use them.
-    background: Option<(rayon::ThreadPool, Arc<AtomicBool>)>,
 }
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
@@ -418,7 +394,6 @@ impl Sim {
             rate_window: (Instant::now(), 0),
             steps_per_s: 0.0,
             last_publish: Instant::now(),
-            background: None,
         };
         sim.rebuild();
         sim
@@ -674,17 +649,7 @@ impl Sim {
                 continue;
             }
             if self.running {
-                let n = self.steps_per_frame;
-                match self.background.take() {
-                    Some((pool, flag)) if flag.load(Ordering::Relaxed) => {
-                        pool.install(|| self.advance(n));
-                        self.background = Some((pool, flag));
-                    }
-                    other => {
-                        self.background = other;
-                        self.advance(n);
-                    }
-                }
+                self.advance(self.steps_per_frame);
                 let (t0, s0) = self.rate_window;
                 let el = t0.elapsed().as_secs_f64();
                 if el >= 1.0 {
