@@ -11,7 +11,7 @@ mod picture;
 pub mod sim_thread;
 
 use crate::analysis::grain::{FieldOptions, GrainFields, Slab as FlowSlab, grain_fields};
-use crate::render::view::{ColorBy, ViewData, ViewOptions, build_view, camera_ray, pick};
+use crate::render::view::{ColorBy, ViewData, ViewOptions, build_view_with, camera_ray, pick};
 use crate::render::{Camera, ColorMap, SceneRenderer, Slab, format_tick};
 use crate::scene::DEFAULT_SCENE;
 use crate::snapshot::Snapshot;
@@ -189,13 +189,42 @@ enum BenchPhase {
     Orbit,
 }
 
+/// The watching phase is four runs of the whole scene, each from a reset (the same seed: the
+/// same work), in the order idle, watching, watching, idle. In an idle pass the window draws
+/// nothing, as with no window. The machine's drift over tens of seconds (often ±10 %) falls on
+/// both kinds alike, and the scene's own change of speed as it goes (compaction runs half as
+/// many steps a second again as shear) cannot.
+const BENCH_PASSES: u32 = 4;
+
+/// Simulation seconds and steps, window frames and new pictures of one kind of pass.
+#[derive(Clone, Copy, Default)]
+struct PassTotals {
+    seconds: f64,
+    steps: u64,
+    frames: u64,
+    pictures: u64,
+}
+
 struct Bench {
     seconds: f64,
     phase: BenchPhase,
     start: Option<(Instant, u64)>,
     frames: u64,
-    /// `pictures_shown` when the phase started.
+    /// `pictures_shown` when the phase (or pass) started.
     pictures0: u64,
+    /// Watching phase: the pass under way (numbered from 1; 0 before the first) and the
+    /// totals of the finished ones, [watching, idle].
+    pass: u32,
+    totals: [PassTotals; 2],
+    /// The finished frame the benchmark last restarted the scene from (orbit phase).
+    restarted_at: usize,
+}
+
+impl Bench {
+    /// Pass `k` (from 1) is an idle one: 1, 4, 5, 8, …
+    fn idle_pass(k: u32) -> bool {
+        matches!(k % 4, 1 | 0)
+    }
 }
 
 /// The explorer window's state.
@@ -221,6 +250,9 @@ pub struct ExplorerApp {
     pub auto_range: bool,
     pub manual_range: (f32, f32),
     view: Option<(u64, ViewOptions, Arc<ViewData>)>,
+    /// The view's LFFS / φ_local come from the simulation's tessellation of this step (while
+    /// running), not from the shown snapshot's own.
+    view_cells_step: Option<u64>,
     pub camera: Camera,
     /// Follow the cell (default camera) until the user moves the camera.
     pub auto_camera: bool,
@@ -282,6 +314,7 @@ impl ExplorerApp {
             auto_range: true,
             manual_range: (0.0, 1.0),
             view: None,
+            view_cells_step: None,
             camera: Camera::default(),
             auto_camera: true,
             gpu: None,
@@ -304,6 +337,9 @@ impl ExplorerApp {
                 start: None,
                 frames: 0,
                 pictures0: 0,
+                pass: 0,
+                totals: [PassTotals::default(); 2],
+                restarted_at: 0,
             }),
             camera_moved_at: Instant::now() - INTERACTIVE,
             software: false,
@@ -373,12 +409,24 @@ impl ExplorerApp {
     pub fn current_view(&mut self) -> Option<&ViewData> {
         let s = self.shown.clone()?;
         let opts = self.effective_options();
+        let running = self.frame.as_ref().is_some_and(|f| f.running);
         let stale = match &self.view {
-            Some((step, o, _)) => *step != s.step || *o != opts,
+            // Borrowed tessellation values are replaced by exact ones once the run stops.
+            Some((step, o, _)) => {
+                *step != s.step || *o != opts || (!running && self.view_cells_step.is_some())
+            }
             None => true,
         };
         if stale {
-            let v = build_view(&s, &opts);
+            // While running, LFFS and φ_local come from the simulation's latest tessellation
+            // (at most `tess_every` steps older than the positions) instead of a second one.
+            let shared = self.frame.as_ref().filter(|f| f.running).and_then(|f| {
+                let c = f.cells.as_ref()?;
+                let recent = c.step <= s.step && s.step - c.step <= f.tess_every;
+                recent.then(|| c.values_for(&s, opts.color_by).map(|v| (c.step, v)))?
+            });
+            self.view_cells_step = shared.as_ref().map(|(step, _)| *step);
+            let v = build_view_with(&s, &opts, shared.map(|(_, v)| v));
             if self.auto_camera {
                 self.camera = v.default_camera();
             }
@@ -497,54 +545,116 @@ impl ExplorerApp {
         if el >= 1.0 {
             self.fps = (Instant::now(), 0, self.fps.1 as f64 / el);
         }
+        // In an idle pass of the benchmark the window draws nothing until the pass ends.
+        let mut bench_idle = false;
         if let Some(b) = self.bench.as_mut()
             && let Some(f) = &self.frame
         {
-            match b.start {
-                None if f.running => {
-                    b.start = Some((Instant::now(), f.snapshot.step));
-                    b.pictures0 = self.pictures_shown;
-                }
-                None if f.error.is_some() || f.stage == "finished" => {
+            if b.phase == BenchPhase::Watch {
+                b.frames += 1;
+                let done = f.ran_for.filter(|r| b.pass > 0 && r.0 == b.pass);
+                if b.pass == 0 && f.error.is_some() {
                     println!(
                         "window benchmark: the scene does not run ({})",
-                        f.error.as_deref().unwrap_or("finished")
+                        f.error.as_deref().unwrap_or("")
                     );
                     ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
                     self.bench = None;
-                }
-                None => self.sim.send(SimCommand::Run),
-                Some((t0, s0)) => {
-                    b.frames += 1;
-                    if b.phase == BenchPhase::Orbit {
-                        self.camera.orbit(0.02, 0.0);
-                        self.auto_camera = false;
-                        self.camera_moved_at = Instant::now();
-                    }
-                    let el = t0.elapsed().as_secs_f64();
-                    if el >= b.seconds {
-                        let what = match b.phase {
-                            BenchPhase::Watch => {
-                                format!("watching ({:.0} pictures/s)", self.view_rate)
-                            }
-                            BenchPhase::Orbit => "orbiting the camera every frame".to_string(),
-                        };
+                } else if b.pass == 0 || done.is_some() {
+                    if let Some((_, steps, took)) = done {
                         println!(
-                            "window, {what}: {} frames in {el:.2} s = {:.1} frames/s, {:.1} new pictures/s; simulation {:.1} steps/s ({} grains, view {}×{} px)",
-                            b.frames,
-                            b.frames as f64 / el,
-                            (self.pictures_shown - b.pictures0) as f64 / el,
-                            (f.snapshot.step - s0) as f64 / el,
+                            "window benchmark pass {} ({}): {steps} steps in {:.2} s = {:.1} steps/s",
+                            b.pass,
+                            if Bench::idle_pass(b.pass) { "idle" } else { "watching" },
+                            took.as_secs_f64(),
+                            steps as f64 / took.as_secs_f64()
+                        );
+                        let t = &mut b.totals[usize::from(Bench::idle_pass(b.pass))];
+                        t.seconds += took.as_secs_f64();
+                        t.steps += steps;
+                        t.frames += b.frames;
+                        t.pictures += self.pictures_shown - b.pictures0;
+                    }
+                    if b.pass < BENCH_PASSES {
+                        b.pass += 1;
+                        b.frames = 0;
+                        b.pictures0 = self.pictures_shown;
+                        self.sim.send(SimCommand::Reset);
+                        self.sim.send(SimCommand::RunFor {
+                            steps: u64::MAX,
+                            id: b.pass,
+                        });
+                    } else {
+                        let [w, i] = b.totals;
+                        let idle_rate = i.steps as f64 / i.seconds;
+                        let rate = w.steps as f64 / w.seconds;
+                        println!(
+                            "window, idle (as with no window): simulation {idle_rate:.1} steps/s (the whole scene, {} steps, twice)",
+                            i.steps / u64::from(BENCH_PASSES / 2)
+                        );
+                        println!(
+                            "window, watching ({:.0} pictures/s): {} frames in {:.2} s = {:.1} frames/s, {:.1} new pictures/s; simulation {rate:.1} steps/s, {:+.1} % against idle ({} grains, view {}×{} px)",
+                            self.view_rate,
+                            w.frames,
+                            w.seconds,
+                            w.frames as f64 / w.seconds,
+                            w.pictures as f64 / w.seconds,
+                            100.0 * (rate / idle_rate - 1.0),
                             f.snapshot.n_free,
                             self.view_size.x as u32,
                             self.view_size.y as u32,
                         );
-                        if b.phase == BenchPhase::Watch {
-                            b.phase = BenchPhase::Orbit;
-                            b.start = Some((Instant::now(), f.snapshot.step));
-                            b.frames = 0;
-                            b.pictures0 = self.pictures_shown;
-                        } else {
+                        b.phase = BenchPhase::Orbit;
+                        self.sim.send(SimCommand::Reset);
+                        self.sim.send(SimCommand::Run);
+                    }
+                } else if Bench::idle_pass(b.pass) {
+                    // Idle pass: nothing is drawn until the simulation says the pass is over.
+                    bench_idle = true;
+                }
+            } else {
+                match b.start {
+                    None if f.running => {
+                        b.start = Some((Instant::now(), self.sim.steps_run()));
+                        b.frames = 0;
+                        b.pictures0 = self.pictures_shown;
+                    }
+                    None if f.error.is_some() || f.stage == "finished" => {
+                        println!(
+                            "window benchmark: the scene does not run ({})",
+                            f.error.as_deref().unwrap_or("finished")
+                        );
+                        ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
+                        self.bench = None;
+                    }
+                    None => {}
+                    // The default scene runs about 15 s: the benchmark starts it again when it ends.
+                    Some(_) if f.stage == "finished" => {
+                        // Once per finished frame: later frames repeat it until the reset lands.
+                        let at = Arc::as_ptr(&f.snapshot) as usize;
+                        if b.restarted_at != at {
+                            b.restarted_at = at;
+                            self.sim.send(SimCommand::Reset);
+                            self.sim.send(SimCommand::Run);
+                        }
+                    }
+                    Some((t0, s0)) => {
+                        b.frames += 1;
+                        self.camera.orbit(0.02, 0.0);
+                        self.auto_camera = false;
+                        self.camera_moved_at = Instant::now();
+                        let el = t0.elapsed().as_secs_f64();
+                        if el >= b.seconds {
+                            println!(
+                                "window, orbiting the camera every frame: {} frames in {el:.2} s = {:.1} frames/s, {:.1} new pictures/s; simulation {:.1} steps/s ({} grains, view {}×{} px)",
+                                b.frames,
+                                b.frames as f64 / el,
+                                (self.pictures_shown - b.pictures0) as f64 / el,
+                                (self.sim.steps_run() - s0) as f64 / el,
+                                f.snapshot.n_free,
+                                self.view_size.x as u32,
+                                self.view_size.y as u32,
+                            );
                             ui.ctx().send_viewport_cmd(egui::ViewportCommand::Close);
                             self.bench = None;
                         }
@@ -588,6 +698,9 @@ impl ExplorerApp {
             .bench
             .as_ref()
             .is_some_and(|b| b.phase == BenchPhase::Orbit);
+        if bench_idle {
+            return;
+        }
         if orbiting {
             ui.ctx().request_repaint();
         } else if self.frame.as_ref().is_some_and(|f| f.running) || self.shown_behind() {
@@ -719,6 +832,12 @@ impl ExplorerApp {
                     ui.selectable_value(&mut self.opts.colormap, m, m.name());
                 }
             });
+        if let Some(step) = self.view_cells_step {
+            ui.weak(format!(
+                "{} of step {step}, the simulation's last tessellation (exact when paused)",
+                self.opts.color_by.name()
+            ));
+        }
         ui.checkbox(&mut self.auto_range, "automatic range (2–98 %)");
         if !self.auto_range {
             let (mut lo, mut hi) = self.manual_range;

@@ -4,12 +4,13 @@
 //! the published frame, and the thread keeps serving commands (a reset or a new scene recovers).
 
 use crate::analysis::grain::Slab as FlowSlab;
+use crate::render::view::ColorBy;
 use crate::run::{RunState, SeriesRow};
 use crate::scene::{DEFAULT_SCENE, Scene};
 use crate::snapshot::Snapshot;
 use std::panic::AssertUnwindSafe;
 use std::path::PathBuf;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -106,6 +107,12 @@ pub enum SimCommand {
     SetParam(Param, f64),
     /// Steps between tessellations for the mean-LFFS series (0: none).
     TessEvery(u64),
+    /// Runs `steps` steps (fewer if the scene ends first), then pauses and publishes how long
+    /// they took under `id` (the window benchmark's passes).
+    RunFor {
+        steps: u64,
+        id: u32,
+    },
     /// Fault injection: the next step panics inside the simulation (the window must show it
     /// and stay alive; used by the tests).
     InjectPanic,
@@ -179,11 +186,52 @@ pub struct Series {
     pub lffs_profile: Vec<[f64; 2]>,
 }
 
+/// The simulation's latest tessellation, by grain id. While the simulation runs the window
+/// colours LFFS and φ_local with these rather than tessellating every picture again (a second
+/// tessellation per picture, 20 ms of CPU on two cores).
+#[derive(Debug)]
+pub struct GrainCells {
+    pub step: u64,
+    /// `by_id[id]` = (LFFS, φ_local); NaN for empty cells and for ids of no grain.
+    by_id: Vec<[f64; 2]>,
+}
+
+impl GrainCells {
+    /// From the grains `ids` (in snapshot order) and their values in the same order.
+    pub fn new(step: u64, ids: &[u32], lffs: &[f64], packing: &[f64]) -> GrainCells {
+        let len = ids.iter().map(|&i| i as usize + 1).max().unwrap_or(0);
+        let mut by_id = vec![[f64::NAN; 2]; len];
+        for ((&id, &l), &p) in ids.iter().zip(lffs).zip(packing) {
+            by_id[id as usize] = [l, p];
+        }
+        GrainCells { step, by_id }
+    }
+
+    /// Values of `field` (LFFS or φ_local) for the grains of `s` in its order; `None` for other
+    /// fields or when a grain of `s` has no entry.
+    pub fn values_for(&self, s: &Snapshot, field: ColorBy) -> Option<Vec<f64>> {
+        let k = match field {
+            ColorBy::Lffs => 0,
+            ColorBy::LocalPacking => 1,
+            _ => return None,
+        };
+        s.ids[..s.n_free]
+            .iter()
+            .map(|&id| self.by_id.get(id as usize).map(|v| v[k]))
+            .collect()
+    }
+}
+
 /// What the simulation thread publishes.
 #[derive(Clone, Debug)]
 pub struct SimFrame {
     pub snapshot: Arc<Snapshot>,
     pub series: Arc<Series>,
+    /// The last `RunFor` that ended: its id, the steps it ran and how long they took.
+    pub ran_for: Option<(u32, u64, Duration)>,
+    /// The latest tessellation, and how many steps apart tessellations are.
+    pub cells: Option<Arc<GrainCells>>,
+    pub tess_every: u64,
     pub running: bool,
     /// Last error or caught panic of the simulation (it is paused then).
     pub error: Option<String>,
@@ -248,6 +296,9 @@ pub struct SimHandle {
     latest: Latest<SimFrame>,
     thread: Option<std::thread::JoinHandle<()>>,
     alive: Arc<AtomicBool>,
+    /// Steps run since the thread started (across resets), updated after every batch of
+    /// steps: read at any time (the window benchmark) without waiting for a published frame.
+    steps_run: Arc<AtomicU64>,
 }
 
 impl SimHandle {
@@ -262,7 +313,8 @@ impl SimHandle {
         let (tx, rx) = channel();
         let latest = Latest::default();
         let alive = Arc::new(AtomicBool::new(true));
-        let (l2, a2) = (latest.clone(), alive.clone());
+        let steps_run = Arc::new(AtomicU64::new(0));
+        let (l2, a2, s2) = (latest.clone(), alive.clone(), steps_run.clone());
         let thread = std::thread::Builder::new()
             .name("fivefold-sim".into())
             .spawn(move || {
@@ -277,6 +329,7 @@ impl SimHandle {
                     .thread_name(|i| format!("fivefold-sim-{i}"))
                     .build();
                 let mut sim = Sim::new(scene_text, file, running, l2, notify);
+                sim.step_counter = s2;
                 match pool {
                     Ok(pool) => pool.install(|| sim.serve(rx)),
                     Err(_) => sim.serve(rx),
@@ -289,7 +342,13 @@ impl SimHandle {
             latest,
             thread: Some(thread),
             alive,
+            steps_run,
         }
+    }
+
+    /// Steps run since the thread started, across resets (as of its last batch of steps).
+    pub fn steps_run(&self) -> u64 {
+        self.steps_run.load(Ordering::Relaxed)
     }
 
     pub fn send(&self, c: SimCommand) {
@@ -350,6 +409,11 @@ struct Sim {
     rate_window: (Instant, u64),
     steps_per_s: f64,
     last_publish: Instant,
+    cells: Option<Arc<GrainCells>>,
+    step_counter: Arc<AtomicU64>,
+    /// An open `RunFor`: id, first step, step to stop at, start.
+    run_for: Option<(u32, u64, u64, Instant)>,
+    ran_for: Option<(u32, u64, Duration)>,
 }
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
@@ -394,13 +458,19 @@ impl Sim {
             rate_window: (Instant::now(), 0),
             steps_per_s: 0.0,
             last_publish: Instant::now(),
+            cells: None,
+            step_counter: Arc::default(),
+            run_for: None,
+            ran_for: None,
         };
         sim.rebuild();
         sim
     }
 
     fn rebuild(&mut self) {
+        self.run_for = None;
         self.series = Series::default();
+        self.cells = None;
         self.pending_reset = false;
         let scene = self.scene.clone();
         let (file, text) = (self.file.clone(), self.scene_text.clone());
@@ -440,7 +510,17 @@ impl Sim {
                     self.rate_window = (Instant::now(), self.step());
                 }
             }
-            SimCommand::Pause => self.running = false,
+            SimCommand::Pause => {
+                self.running = false;
+                self.run_for = None;
+            }
+            SimCommand::RunFor { steps, id } => {
+                if self.state.as_ref().is_some_and(|s| !s.finished) && self.error.is_none() {
+                    self.running = true;
+                    self.rate_window = (Instant::now(), self.step());
+                    self.run_for = Some((id, self.step(), self.step().saturating_add(steps), Instant::now()));
+                }
+            }
             SimCommand::Step => {
                 self.running = false;
                 self.advance(1);
@@ -556,11 +636,17 @@ impl Sim {
             return;
         }
         let s = state.snapshot();
-        let Ok(Ok(v)) = std::panic::catch_unwind(AssertUnwindSafe(|| {
-            crate::render::view::grain_values(&s, crate::render::view::ColorBy::Lffs)
-        })) else {
+        let Ok(Ok((v, packing))) =
+            std::panic::catch_unwind(AssertUnwindSafe(|| crate::render::view::cell_values(&s)))
+        else {
             return;
         };
+        self.cells = Some(Arc::new(GrainCells::new(
+            s.step,
+            &s.ids[..s.n_free],
+            &v,
+            &packing,
+        )));
         let finite: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
         if finite.is_empty() {
             return;
@@ -608,6 +694,9 @@ impl Sim {
         let f = SimFrame {
             snapshot: Arc::new(state.snapshot()),
             series: Arc::new(self.series.clone()),
+            cells: self.cells.clone(),
+            tess_every: self.tess_every,
+            ran_for: self.ran_for,
             running: self.running,
             error: self.error.clone(),
             stage,
@@ -649,7 +738,24 @@ impl Sim {
                 continue;
             }
             if self.running {
-                self.advance(self.steps_per_frame);
+                let before = self.step();
+                let n = match self.run_for {
+                    Some((_, _, target, _)) => target
+                        .saturating_sub(before)
+                        .min(u64::from(self.steps_per_frame))
+                        as u32,
+                    None => self.steps_per_frame,
+                };
+                self.advance(n);
+                self.step_counter
+                    .fetch_add(self.step().saturating_sub(before), Ordering::Relaxed);
+                if let Some((id, first, target, t0)) = self.run_for
+                    && (self.step() >= target || !self.running)
+                {
+                    self.ran_for = Some((id, self.step() - first, t0.elapsed()));
+                    self.run_for = None;
+                    self.running = false;
+                }
                 let (t0, s0) = self.rate_window;
                 let el = t0.elapsed().as_secs_f64();
                 if el >= 1.0 {

@@ -194,24 +194,32 @@ impl ViewData {
     }
 }
 
+/// LFFS and local packing fraction of every flowing grain (0..n_free), from one radical
+/// tessellation (NaN for empty cells).
+pub fn cell_values(s: &Snapshot) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
+    let n = s.n_free;
+    if n == 0 {
+        return Ok((vec![], vec![]));
+    }
+    let t = crate::analysis::grain::tessellation(s, &crate::tess::Filters::default())?;
+    Ok(t.cells[..n]
+        .iter()
+        .map(|c| {
+            if c.empty {
+                (f64::NAN, f64::NAN)
+            } else {
+                (c.lffs, c.packing_fraction)
+            }
+        })
+        .unzip())
+}
+
 /// Values of `field` for every flowing grain (0..n_free).
 pub fn grain_values(s: &Snapshot, field: ColorBy) -> anyhow::Result<Vec<f64>> {
     let n = s.n_free;
     Ok(match field {
-        ColorBy::Lffs | ColorBy::LocalPacking => {
-            if n == 0 {
-                return Ok(vec![]);
-            }
-            let t = crate::analysis::grain::tessellation(s, &crate::tess::Filters::default())?;
-            t.cells[..n]
-                .iter()
-                .map(|c| match (c.empty, field) {
-                    (true, _) => f64::NAN,
-                    (false, ColorBy::Lffs) => c.lffs,
-                    (false, _) => c.packing_fraction,
-                })
-                .collect()
-        }
+        ColorBy::Lffs => cell_values(s)?.0,
+        ColorBy::LocalPacking => cell_values(s)?.1,
         ColorBy::Spin => s.omega[..n].iter().map(|w| w.length()).collect(),
         ColorBy::KineticFluctuation => kinetic_fluctuation(s, &FlowSlab::of(s), 1.0),
         ColorBy::ElasticEnergy => grain_elastic_energy(s),
@@ -274,14 +282,23 @@ fn mix(a: [f32; 4], b: [f32; 4], t: f32) -> [f32; 4] {
 
 /// Everything the renderer needs for a snapshot under `opts`.
 pub fn build_view(s: &Snapshot, opts: &ViewOptions) -> ViewData {
+    build_view_with(s, opts, None)
+}
+
+/// As [`build_view`], with the colour values of the grains given (`values[i]` for grain `i`
+/// of `s`; computed from `s` when `None` or of the wrong length).
+pub fn build_view_with(s: &Snapshot, opts: &ViewOptions, values: Option<Vec<f64>>) -> ViewData {
     let n = s.n_free;
     let mut out = ViewData::default();
-    let values = match grain_values(s, opts.color_by) {
-        Ok(v) => v,
-        Err(e) => {
-            out.warning = Some(format!("{}: {e:#}", opts.color_by.name()));
-            vec![f64::NAN; n]
-        }
+    let values = match values.filter(|v| v.len() == n) {
+        Some(v) => v,
+        None => match grain_values(s, opts.color_by) {
+            Ok(v) => v,
+            Err(e) => {
+                out.warning = Some(format!("{}: {e:#}", opts.color_by.name()));
+                vec![f64::NAN; n]
+            }
+        },
     };
     out.range = match opts.range {
         Some(r) => r,
