@@ -565,7 +565,11 @@ impl ExplorerApp {
                         println!(
                             "window benchmark pass {} ({}): {steps} steps in {:.2} s = {:.1} steps/s",
                             b.pass,
-                            if Bench::idle_pass(b.pass) { "idle" } else { "watching" },
+                            if Bench::idle_pass(b.pass) {
+                                "idle"
+                            } else {
+                                "watching"
+                            },
                             took.as_secs_f64(),
                             steps as f64 / took.as_secs_f64()
                         );

@@ -518,7 +518,12 @@ impl Sim {
                 if self.state.as_ref().is_some_and(|s| !s.finished) && self.error.is_none() {
                     self.running = true;
                     self.rate_window = (Instant::now(), self.step());
-                    self.run_for = Some((id, self.step(), self.step().saturating_add(steps), Instant::now()));
+                    self.run_for = Some((
+                        id,
+                        self.step(),
+                        self.step().saturating_add(steps),
+                        Instant::now(),
+                    ));
                 }
             }
             SimCommand::Step => {

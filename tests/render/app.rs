@@ -177,3 +177,70 @@ fn window_step_button_path_advances_by_one() {
     assert_eq!(app.snapshot().unwrap().step, s0 + 1);
     assert!(!app.frame.as_ref().unwrap().running);
 }
+
+#[test]
+fn run_for_runs_its_steps_pauses_and_reports_them() {
+    let sim = paused_sim();
+    let f = sim.wait_for(T, |_| true).unwrap();
+    let (s0, run0) = (f.snapshot.step, sim.steps_run());
+    // 37 is not a multiple of the 20 steps a batch: the last batch must be cut short.
+    sim.send(SimCommand::RunFor { steps: 37, id: 7 });
+    let f = sim
+        .wait_for(T, |f| f.ran_for.is_some_and(|r| r.0 == 7))
+        .unwrap();
+    let (_, steps, took) = f.ran_for.unwrap();
+    assert_eq!(steps, 37);
+    assert!(!f.running, "it pauses after its steps");
+    assert_eq!(f.snapshot.step, s0 + 37);
+    assert_eq!(sim.steps_run(), run0 + 37);
+    assert!(took > Duration::ZERO);
+    // A reset starts the world again but not the count of steps run.
+    sim.send(SimCommand::Reset);
+    sim.send(SimCommand::RunFor { steps: 5, id: 8 });
+    let f = sim
+        .wait_for(T, |f| f.ran_for.is_some_and(|r| r.0 == 8))
+        .unwrap();
+    assert_eq!(f.snapshot.step, 5);
+    assert_eq!(sim.steps_run(), run0 + 42);
+}
+
+#[test]
+fn shared_tessellation_values_follow_grain_ids() {
+    use fivefold::app::sim_thread::GrainCells;
+    use fivefold::render::view::cell_values;
+    let sim = paused_sim();
+    let f = sim.wait_for(T, |_| true).unwrap();
+    let s = (*f.snapshot).clone();
+    let (lffs, packing) = cell_values(&s).unwrap();
+    let n = s.n_free;
+    let cells = GrainCells::new(s.step, &s.ids[..n], &lffs, &packing);
+    // The same grains in another order (as after a renumbering): values travel with the ids.
+    let mut t = s.clone();
+    let perm: Vec<usize> = (0..n).rev().collect();
+    for (k, &i) in perm.iter().enumerate() {
+        t.ids[k] = s.ids[i];
+    }
+    let got = cells.values_for(&t, ColorBy::Lffs).unwrap();
+    for (k, &i) in perm.iter().enumerate() {
+        assert!(
+            got[k] == lffs[i] || (got[k].is_nan() && lffs[i].is_nan()),
+            "grain {} at {k}",
+            t.ids[k]
+        );
+    }
+    let phi = cells.values_for(&s, ColorBy::LocalPacking).unwrap();
+    assert!(
+        phi.iter()
+            .zip(&packing)
+            .all(|(a, b)| a == b || (a.is_nan() && b.is_nan()))
+    );
+    assert!(
+        lffs.iter().any(|x| x.is_finite() && *x > 0.0),
+        "a real tessellation"
+    );
+    // Fields the tessellation does not give, and grains it never saw, get none.
+    assert!(cells.values_for(&s, ColorBy::Spin).is_none());
+    let mut u = s.clone();
+    u.ids[0] = u32::MAX - 1;
+    assert!(cells.values_for(&u, ColorBy::Lffs).is_none());
+}
