@@ -20,7 +20,7 @@ struct Globals {
 
 // Set per pipeline: the target is sRGB (colours are converted to linear). A constant rather than
 // a uniform so that the conversion's pow() is compiled out where it is not needed: a software
-// rasterizer runs both sides of a uniform branch.
+// rasterizer may evaluate both sides of a uniform branch.
 override SRGB_TARGET: bool = false;
 
 // x^64 (the specular exponent, `SHININESS` on the Rust side) by six squarings: a software
