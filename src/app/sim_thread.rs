@@ -200,6 +200,14 @@ impl GrainCells {
     /// From the grains `ids` (in snapshot order) and their values in the same order.
     pub fn new(step: u64, ids: &[u32], lffs: &[f64], packing: &[f64]) -> GrainCells {
         let len = ids.iter().map(|&i| i as usize + 1).max().unwrap_or(0);
+        // Ids are dense here (0..n); sparse ones would make a huge table: keep none, so every
+        // picture tessellates for itself.
+        if len > 16 * ids.len() + 1024 {
+            return GrainCells {
+                step,
+                by_id: Vec::new(),
+            };
+        }
         let mut by_id = vec![[f64::NAN; 2]; len];
         for ((&id, &l), &p) in ids.iter().zip(lffs).zip(packing) {
             by_id[id as usize] = [l, p];
@@ -578,6 +586,7 @@ impl Sim {
         let Some(state) = self.state.as_mut() else {
             return;
         };
+        let first = state.world.step;
         let tess_every = self.tess_every;
         let mut rows = Vec::new();
         let mut want_tess = false;
@@ -627,6 +636,8 @@ impl Sim {
         if finished {
             self.running = false;
         }
+        self.step_counter
+            .fetch_add(self.step().saturating_sub(first), Ordering::Relaxed);
         if want_tess {
             self.tessellate();
         }
@@ -752,8 +763,6 @@ impl Sim {
                     None => self.steps_per_frame,
                 };
                 self.advance(n);
-                self.step_counter
-                    .fetch_add(self.step().saturating_sub(before), Ordering::Relaxed);
                 if let Some((id, first, target, t0)) = self.run_for
                     && (self.step() >= target || !self.running)
                 {

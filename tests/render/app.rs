@@ -202,6 +202,10 @@ fn run_for_runs_its_steps_pauses_and_reports_them() {
         .unwrap();
     assert_eq!(f.snapshot.step, 5);
     assert_eq!(sim.steps_run(), run0 + 42);
+    // A single step counts too.
+    sim.send(SimCommand::Step);
+    sim.wait_for(T, |f| f.snapshot.step == 6).unwrap();
+    assert_eq!(sim.steps_run(), run0 + 43);
 }
 
 #[test]
