@@ -1,10 +1,11 @@
 //! The interactive explorer (feature `gui`): eframe 0.37 with the wgpu backend.
 //!
 //! The simulation runs in its own thread ([`sim_thread`]); the window draws the newest
-//! snapshot with [`crate::render::SceneRenderer`] into a wgpu texture registered with
-//! egui-wgpu's renderer and shown as an image. All window logic lives in
-//! [`ExplorerApp::draw`], which also runs without a GPU (the picture is then skipped), so the
-//! state logic can be tested with a bare `egui::Context`.
+//! snapshot with [`crate::render::SceneRenderer`] into a wgpu texture that an egui-wgpu paint
+//! callback blits into the central panel (`blit`); on a software rasterizer the pictures of a
+//! moving camera are drawn in a thread with a device of its own (`picture`). All window logic
+//! lives in [`ExplorerApp::draw`], which also runs without a GPU (the picture is then skipped),
+//! so the state logic can be tested with a bare `egui::Context`.
 
 mod blit;
 mod picture;
@@ -192,8 +193,8 @@ enum BenchPhase {
 /// The watching phase is four runs of the whole scene, each from a reset (the same seed: the
 /// same work), in the order idle, watching, watching, idle. In an idle pass the window draws
 /// nothing, as with no window. The machine's drift over tens of seconds (often ±10 %) falls on
-/// both kinds alike, and the scene's own change of speed as it goes (compaction runs half as
-/// many steps a second again as shear) cannot.
+/// both kinds alike, and the scene's own change of speed as it goes (compaction runs about 1.7
+/// times as many steps a second as shear) cannot bias either.
 const BENCH_PASSES: u32 = 4;
 
 /// Simulation seconds and steps, window frames and new pictures of one kind of pass.

@@ -60,7 +60,7 @@ pub struct Plate {
     pub name: String,
     pub first: usize,
     pub count: usize,
-    /// Reference point; sphere k sits at origin + offsets[k] (wrapped on periodic axes).
+    /// Reference point; sphere k sits at `origin + offsets[k]` (wrapped on periodic axes).
     pub origin: DVec3,
     pub velocity: DVec3,
     pub offsets: Vec<DVec3>,
