@@ -297,7 +297,7 @@ fn tess_bench(grains: usize) -> Result<()> {
 /// median of 20 after 3 warm-ups, and the view's preparation (colour values, network).
 #[cfg(feature = "render")]
 fn render_bench(steps: u64) -> Result<()> {
-    use crate::render::view::{ColorBy, ViewOptions, build_view};
+    use crate::render::view::{ColorBy, ViewOptions, build_view, quantile};
     let scene = crate::scene::Scene::parse(crate::scene::DEFAULT_SCENE, "default.toml")?;
     let (mut state, _) = crate::run::start(&scene, "default.toml", crate::scene::DEFAULT_SCENE)?;
     for _ in 0..steps.min(20_000) {
@@ -311,10 +311,7 @@ fn render_bench(steps: u64) -> Result<()> {
         show_strong: true,
         ..ViewOptions::default()
     };
-    let median = |mut v: Vec<f64>| {
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
+    let median = |v: Vec<f64>| quantile(&v, 0.5);
     let t = (0..5)
         .map(|_| {
             let t0 = Instant::now();

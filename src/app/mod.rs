@@ -13,7 +13,7 @@ pub mod sim_thread;
 
 use crate::analysis::grain::{FieldOptions, GrainFields, Slab as FlowSlab, grain_fields};
 use crate::render::view::{ColorBy, ViewData, ViewOptions, build_view_with, camera_ray, pick};
-use crate::render::{Camera, ColorMap, SceneRenderer, Slab, format_tick};
+use crate::render::{Camera, ColorMap, SceneRenderers, Slab, format_tick};
 use crate::scene::DEFAULT_SCENE;
 use crate::snapshot::Snapshot;
 use anyhow::{Result, bail};
@@ -125,11 +125,9 @@ pub fn run_gui(args: GuiArgs) -> Result<()> {
 
 /// The GPU side of the 3-D view.
 struct GpuView {
-    /// 4× MSAA: every picture on a GPU; on a software rasterizer only still pictures.
-    /// Made on first use: a software rasterizer draws in the picture thread.
-    scene: Option<SceneRenderer>,
-    /// One sample: live pictures on a software rasterizer, where MSAA costs 20 ms a picture.
-    fast: Option<SceneRenderer>,
+    /// 4× MSAA for every picture on a GPU and for still ones on a software rasterizer; one
+    /// sample for live ones there, where MSAA costs 15 ms a picture.
+    scene: SceneRenderers,
     texture: wgpu::Texture,
     view: wgpu::TextureView,
     blit: blit::BlitPipeline,
@@ -1056,8 +1054,7 @@ impl ExplorerApp {
             let blit = blit::BlitPipeline::new(device, rs.target_format);
             let source = blit.source(device, &view);
             self.gpu = Some(GpuView {
-                scene: None,
-                fast: None,
+                scene: SceneRenderers::new(TEXTURE_FORMAT),
                 texture,
                 view,
                 blit,
@@ -1090,14 +1087,8 @@ impl ExplorerApp {
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
             label: Some("fivefold explorer frame"),
         });
-        let renderer = if fine {
-            g.scene
-                .get_or_insert_with(|| SceneRenderer::new(device, TEXTURE_FORMAT))
-        } else {
-            g.fast
-                .get_or_insert_with(|| SceneRenderer::with_samples(device, TEXTURE_FORMAT, 1))
-        };
-        renderer.render(
+        let samples = if fine { crate::render::MSAA_SAMPLES } else { 1 };
+        g.scene.get(device, samples).render(
             device,
             &rs.queue,
             &mut encoder,

@@ -513,19 +513,14 @@ impl Sim {
     fn handle(&mut self, c: SimCommand) -> bool {
         match c {
             SimCommand::Run => {
-                if self.state.as_ref().is_some_and(|s| !s.finished) && self.error.is_none() {
-                    self.running = true;
-                    self.rate_window = (Instant::now(), self.step());
-                }
+                self.start_running();
             }
             SimCommand::Pause => {
                 self.running = false;
                 self.run_for = None;
             }
             SimCommand::RunFor { steps, id } => {
-                if self.state.as_ref().is_some_and(|s| !s.finished) && self.error.is_none() {
-                    self.running = true;
-                    self.rate_window = (Instant::now(), self.step());
+                if self.start_running() {
                     self.run_for = Some((
                         id,
                         self.step(),
@@ -575,6 +570,15 @@ impl Sim {
         }
         self.publish(true);
         true
+    }
+
+    /// Runs from now on unless the scene is finished or failed; whether it runs.
+    fn start_running(&mut self) -> bool {
+        if self.state.as_ref().is_some_and(|s| !s.finished) && self.error.is_none() {
+            self.running = true;
+            self.rate_window = (Instant::now(), self.step());
+        }
+        self.running
     }
 
     fn step(&self) -> u64 {
@@ -754,10 +758,9 @@ impl Sim {
                 continue;
             }
             if self.running {
-                let before = self.step();
                 let n = match self.run_for {
                     Some((_, _, target, _)) => target
-                        .saturating_sub(before)
+                        .saturating_sub(self.step())
                         .min(u64::from(self.steps_per_frame))
                         as u32,
                     None => self.steps_per_frame,

@@ -4,7 +4,7 @@ use std::path::Path;
 use std::sync::mpsc;
 
 use super::colorbar::draw_colorbar;
-use super::scene::{SceneRenderer, SceneStats};
+use super::scene::{SceneRenderers, SceneStats};
 use super::{Frame, RenderError};
 
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -23,9 +23,7 @@ pub struct Renderer {
     adapter: wgpu::Adapter,
     device: wgpu::Device,
     queue: wgpu::Queue,
-    scene: SceneRenderer,
-    /// One sample per pixel, made on first use (see [`Renderer::render_rgba_samples`]).
-    fast: Option<SceneRenderer>,
+    scene: SceneRenderers,
     readback: Option<Readback>,
     last_stats: SceneStats,
     // Kept alive for the lifetime of the device.
@@ -86,13 +84,11 @@ impl Renderer {
             })
             .await
             .map_err(|e| RenderError::RequestDevice(e.to_string()))?;
-        let scene = SceneRenderer::new(&device, FORMAT);
         Ok(Self {
             adapter,
             device,
             queue,
-            scene,
-            fast: None,
+            scene: SceneRenderers::new(FORMAT),
             readback: None,
             last_stats: SceneStats::default(),
             _instance: instance,
@@ -126,11 +122,6 @@ impl Renderer {
     /// See [`SceneRenderer::set_occlusion_culling`].
     pub fn set_occlusion_culling(&mut self, on: bool) {
         self.scene.set_occlusion_culling(on);
-    }
-
-    /// The embedded scene renderer.
-    pub fn scene_renderer(&mut self) -> &mut SceneRenderer {
-        &mut self.scene
     }
 
     /// Counts of what the last frame drew (after slab filtering; box edges excluded).
@@ -209,13 +200,7 @@ impl Renderer {
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("fivefold frame"),
             });
-        let scene = if samples > 1 {
-            &mut self.scene
-        } else {
-            self.fast
-                .get_or_insert_with(|| SceneRenderer::with_samples(&self.device, FORMAT, 1))
-        };
-        self.last_stats = scene.render(
+        self.last_stats = self.scene.get(&self.device, samples).render(
             &self.device,
             &self.queue,
             &mut encoder,

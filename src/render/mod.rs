@@ -27,7 +27,9 @@ pub use colorbar::{ColorBarLayout, colorbar_layout, draw_colorbar, format_tick};
 pub use colormap::ColorMap;
 pub use font::{draw_text, text_width};
 pub use headless::{Renderer, save_png_atomic};
-pub use scene::{MSAA_SAMPLES, NO_VALUE_COLOR, SceneRenderer, SceneStats, facing_shading};
+pub use scene::{
+    MSAA_SAMPLES, NO_VALUE_COLOR, SceneRenderer, SceneRenderers, SceneStats, facing_shading,
+};
 
 /// One particle (a NaN `value` is drawn grey). `value` is mapped to a colour through [`Frame::colormap`] and [`Frame::range`].
 #[derive(Clone, Copy, Debug, PartialEq)]

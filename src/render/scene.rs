@@ -572,3 +572,42 @@ impl SceneRenderer {
         }
     }
 }
+
+/// A 4× MSAA and a one-sample [`SceneRenderer`] for one target format, each made on first use:
+/// still pictures take the first, live ones on a software rasterizer the second.
+pub struct SceneRenderers {
+    format: wgpu::TextureFormat,
+    occlusion_culling: bool,
+    /// [MSAA, one sample].
+    renderers: [Option<SceneRenderer>; 2],
+}
+
+impl SceneRenderers {
+    pub fn new(format: wgpu::TextureFormat) -> Self {
+        Self {
+            format,
+            occlusion_culling: true,
+            renderers: [None, None],
+        }
+    }
+
+    /// The renderer for `samples` per pixel (1, or more for [`MSAA_SAMPLES`]).
+    pub fn get(&mut self, device: &wgpu::Device, samples: u32) -> &mut SceneRenderer {
+        let one = samples <= 1;
+        let (format, culling) = (self.format, self.occlusion_culling);
+        self.renderers[usize::from(one)].get_or_insert_with(|| {
+            let mut r =
+                SceneRenderer::with_samples(device, format, if one { 1 } else { MSAA_SAMPLES });
+            r.set_occlusion_culling(culling);
+            r
+        })
+    }
+
+    /// See [`SceneRenderer::set_occlusion_culling`]; applies to both renderers.
+    pub fn set_occlusion_culling(&mut self, on: bool) {
+        self.occlusion_culling = on;
+        for r in self.renderers.iter_mut().flatten() {
+            r.set_occlusion_culling(on);
+        }
+    }
+}
