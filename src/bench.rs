@@ -340,16 +340,28 @@ fn render_bench(steps: u64) -> Result<()> {
         ),
     ] {
         let mut t = Vec::new();
+        let mut cpu0 = None;
         for k in 0..23 {
+            if k == 3 {
+                cpu0 = crate::cputime::process_cpu_ns();
+            }
             let t0 = Instant::now();
             std::hint::black_box(r.render_rgba_samples(&frame, w, h, samples)?);
             if k >= 3 {
                 t.push(t0.elapsed().as_secs_f64());
             }
         }
+        // CPU of all threads (the rasterizer's included): what a picture takes from the
+        // simulation on a machine without a GPU.
+        let cpu = match (cpu0, crate::cputime::process_cpu_ns()) {
+            (Some(a), Some(b)) => {
+                format!(", {:.1} ms of CPU", (b - a) as f64 * 1e-6 / t.len() as f64)
+            }
+            _ => String::new(),
+        };
         let st = r.last_stats();
         println!(
-            "render: {w}×{h}, {what}: {:.1} ms a picture ({} spheres and {} links after culling, {:.1} ms of it preparing instances; {})",
+            "render: {w}×{h}, {what}: {:.1} ms a picture{cpu} ({} spheres and {} links after culling, {:.1} ms of it preparing instances; {})",
             median(t) * 1e3,
             st.spheres,
             st.links,

@@ -7,6 +7,7 @@ pub mod app;
 pub mod bench;
 pub mod cli;
 pub mod convergence;
+pub mod cputime;
 pub mod dem;
 pub mod io;
 #[cfg(feature = "rerun")]

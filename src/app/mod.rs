@@ -8,6 +8,7 @@
 //! so the state logic can be tested with a bare `egui::Context`.
 
 mod blit;
+pub mod budget;
 mod picture;
 pub mod sim_thread;
 
@@ -17,6 +18,7 @@ use crate::render::{Camera, ColorMap, SceneRenderers, Slab, format_tick};
 use crate::scene::DEFAULT_SCENE;
 use crate::snapshot::Snapshot;
 use anyhow::{Result, bail};
+use budget::CpuBudget;
 use egui::{Color32, Pos2, Rect, Sense, Vec2};
 use egui_plot::{Line, Plot};
 use sim_thread::{Param, SimCommand, SimFrame, SimHandle};
@@ -44,9 +46,22 @@ pub struct GuiArgs {
     /// Field the view colours by at start (lffs, spin, ke, elastic, vy, phi, species).
     #[arg(long, value_parser = crate::render_cmd::parse_color_by)]
     pub color_by: Option<ColorBy>,
-    /// New pictures per second of the view while running (default 5).
+    /// At most this many new pictures a second of the view while running (default 30).
     #[arg(long)]
     pub pictures_per_s: Option<f32>,
+    /// While running, the window (its pictures above all) takes at most this share of the
+    /// machine's CPU, in percent, and spaces its pictures to stay under it (default 8).
+    #[arg(long, value_parser = parse_percent)]
+    pub window_cpu: Option<f32>,
+}
+
+/// A percentage in (0, 100].
+fn parse_percent(text: &str) -> Result<f32, String> {
+    match text.trim().trim_end_matches('%').parse::<f32>() {
+        Ok(p) if p > 0.0 && p <= 100.0 => Ok(p),
+        Ok(p) => Err(format!("{p} is not a share in (0, 100] %")),
+        Err(e) => Err(format!("`{text}`: {e}")),
+    }
 }
 
 fn scene_source(args: &GuiArgs) -> Result<(String, String)> {
@@ -175,14 +190,17 @@ fn make_texture(device: &wgpu::Device, size: (u32, u32)) -> (wgpu::Texture, wgpu
 /// What the view texture shows: step, options, camera, size, antialiased.
 type RenderKey = picture::PictureKey;
 
-/// Pictures per second of the 3-D view while the simulation runs (default).
-pub const DEFAULT_VIEW_RATE: f32 = 5.0;
+/// Most pictures per second of the 3-D view while the simulation runs (default); the window's
+/// CPU budget (`budget`) spaces them further where each costs much (a software rasterizer).
+pub const DEFAULT_VIEW_RATE: f32 = 30.0;
+/// How often the window reads its CPU time while the simulation runs.
+const BUDGET_READ: Duration = Duration::from_millis(250);
 /// After the camera last moved, the view renders at half resolution for this long.
 const INTERACTIVE: Duration = Duration::from_millis(300);
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum BenchPhase {
-    /// The window as a user leaves it: pictures at `view_rate`.
+    /// The window as a user leaves it: pictures at `view_rate` within the CPU budget.
     Watch,
     /// The camera orbits every frame, repainting as fast as the window can.
     Orbit,
@@ -202,6 +220,8 @@ struct PassTotals {
     steps: u64,
     frames: u64,
     pictures: u64,
+    /// The window's CPU time (all threads but the simulation's).
+    window_cpu_ns: u64,
 }
 
 struct Bench {
@@ -209,8 +229,9 @@ struct Bench {
     phase: BenchPhase,
     start: Option<(Instant, u64)>,
     frames: u64,
-    /// `pictures_shown` when the phase (or pass) started.
+    /// `pictures_shown` and the window's CPU time when the phase (or pass) started.
     pictures0: u64,
+    cpu0: Option<u64>,
     /// Watching phase: the pass under way (numbered from 1; 0 before the first) and the
     /// totals of the finished ones, [watching, idle].
     pass: u32,
@@ -236,8 +257,12 @@ pub struct ExplorerApp {
     /// tessellation and a render that would otherwise take the simulation's cores).
     shown: Option<Arc<Snapshot>>,
     shown_at: Instant,
-    /// New pictures per second while running.
+    /// Most new pictures per second while running.
     pub view_rate: f32,
+    /// Spaces pictures of a running simulation to keep the window's CPU share (when on).
+    pub budget: CpuBudget,
+    pub budget_on: bool,
+    budget_read_at: Instant,
     /// When the user (or the benchmark) last moved the camera.
     camera_moved_at: Instant,
     /// The window draws with a software rasterizer (set each frame from eframe's adapter).
@@ -299,6 +324,12 @@ impl ExplorerApp {
                 .pictures_per_s
                 .unwrap_or(DEFAULT_VIEW_RATE)
                 .clamp(0.1, 60.0),
+            budget: CpuBudget::new(
+                args.window_cpu.map_or(budget::DEFAULT_SHARE, |p| p / 100.0),
+                std::thread::available_parallelism().map_or(1, |n| n.get()),
+            ),
+            budget_on: true,
+            budget_read_at: Instant::now(),
             opts: ViewOptions {
                 show_strong: true,
                 color_by: args.color_by.unwrap_or(ColorBy::Lffs),
@@ -336,6 +367,7 @@ impl ExplorerApp {
                 start: None,
                 frames: 0,
                 pictures0: 0,
+                cpu0: None,
                 pass: 0,
                 totals: [PassTotals::default(); 2],
                 restarted_at: 0,
@@ -377,10 +409,40 @@ impl ExplorerApp {
         };
         let due = !f.running
             || self.shown.is_none()
-            || self.shown_at.elapsed().as_secs_f32() * self.view_rate.max(0.1) >= 1.0;
+            || self.shown_at.elapsed().as_secs_f32() >= self.picture_interval();
         if newer && due {
             self.shown = Some(f.snapshot.clone());
             self.shown_at = Instant::now();
+        }
+    }
+
+    /// Seconds between new pictures of a running simulation: `view_rate`'s, or longer to keep
+    /// the window within its CPU budget while the camera rests (a moving camera wants every
+    /// frame).
+    pub fn picture_interval(&self) -> f32 {
+        let least = 1.0 / self.view_rate.max(0.1);
+        if self.budget_on && !self.camera_moving() {
+            least.max(self.budget.min_interval())
+        } else {
+            least
+        }
+    }
+
+    /// Reads the window's CPU time while the simulation runs and the camera rests (the
+    /// frames the budget is for); other frames interrupt the reading.
+    fn meter_budget(&mut self, idle: bool) {
+        let watching = self.frame.as_ref().is_some_and(|f| f.running) && !self.camera_moving();
+        if !watching || idle {
+            self.budget.interrupt();
+            return;
+        }
+        if self.budget_read_at.elapsed() < BUDGET_READ {
+            return;
+        }
+        self.budget_read_at = Instant::now();
+        if let Some(cpu) = budget::window_cpu_ns() {
+            self.budget
+                .observe(self.budget_read_at, cpu, self.pictures_shown);
         }
     }
 
@@ -577,11 +639,15 @@ impl ExplorerApp {
                         t.steps += steps;
                         t.frames += b.frames;
                         t.pictures += self.pictures_shown - b.pictures0;
+                        if let (Some(a), Some(z)) = (b.cpu0, budget::window_cpu_ns()) {
+                            t.window_cpu_ns += z.saturating_sub(a);
+                        }
                     }
                     if b.pass < BENCH_PASSES {
                         b.pass += 1;
                         b.frames = 0;
                         b.pictures0 = self.pictures_shown;
+                        b.cpu0 = budget::window_cpu_ns();
                         self.sim.send(SimCommand::Reset);
                         self.sim.send(SimCommand::RunFor {
                             steps: u64::MAX,
@@ -591,17 +657,26 @@ impl ExplorerApp {
                         let [w, i] = b.totals;
                         let idle_rate = i.steps as f64 / i.seconds;
                         let rate = w.steps as f64 / w.seconds;
+                        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                        let share =
+                            100.0 * w.window_cpu_ns as f64 * 1e-9 / (w.seconds * cores as f64);
                         println!(
                             "window, idle (as with no window): simulation {idle_rate:.1} steps/s (the whole scene, {} steps, twice)",
-                            i.steps / u64::from(BENCH_PASSES / 2)
+                            i.steps / u64::from(BENCH_PASSES / 2),
                         );
                         println!(
-                            "window, watching ({:.0} pictures/s): {} frames in {:.2} s = {:.1} frames/s, {:.1} new pictures/s; simulation {rate:.1} steps/s, {:+.1} % against idle ({} grains, view {}×{} px)",
+                            "window, watching (at most {:.0} pictures/s{}): {} frames in {:.2} s = {:.1} frames/s, {:.1} new pictures/s, window {:.1} % of the CPU ({cores} cores); simulation {rate:.1} steps/s, {:+.1} % against idle ({} grains, view {}×{} px)",
                             self.view_rate,
+                            if self.budget_on {
+                                format!(", window under {:.0} %", self.budget.share * 100.0)
+                            } else {
+                                String::new()
+                            },
                             w.frames,
                             w.seconds,
                             w.frames as f64 / w.seconds,
                             w.pictures as f64 / w.seconds,
+                            share,
                             100.0 * (rate / idle_rate - 1.0),
                             f.snapshot.n_free,
                             self.view_size.x as u32,
@@ -701,6 +776,7 @@ impl ExplorerApp {
             .bench
             .as_ref()
             .is_some_and(|b| b.phase == BenchPhase::Orbit);
+        self.meter_budget(bench_idle);
         if bench_idle {
             return;
         }
@@ -708,7 +784,7 @@ impl ExplorerApp {
             ui.ctx().request_repaint();
         } else if self.frame.as_ref().is_some_and(|f| f.running) || self.shown_behind() {
             // Due one picture interval after the last picture, not after this frame.
-            let interval = 1.0 / self.view_rate.max(0.1);
+            let interval = self.picture_interval();
             let left = (interval - self.shown_at.elapsed().as_secs_f32()).max(0.005);
             ui.ctx()
                 .request_repaint_after(Duration::from_secs_f32(left));
@@ -767,14 +843,31 @@ impl ExplorerApp {
             self.send(SimCommand::StepsPerFrame(spf));
         }
         ui.add(
-            egui::Slider::new(&mut self.view_rate, 1.0..=30.0)
+            egui::Slider::new(&mut self.view_rate, 1.0..=60.0)
                 .logarithmic(true)
-                .text("pictures/s"),
+                .text("pictures/s at most"),
         )
         .on_hover_text(
-            "How often the 3-D view shows a new state while running. Each picture costs a \
-             render (and a tessellation for LFFS) taken from the simulation's cores.",
+            "How often at most the 3-D view shows a new state while running. Each picture \
+             costs CPU taken from the simulation's cores.",
         );
+        let share = self.budget.share * 100.0;
+        ui.checkbox(
+            &mut self.budget_on,
+            format!("window under {share:.0} % of the CPU"),
+        )
+        .on_hover_text(
+            "While the simulation runs, space the pictures so that the window (its layout, \
+             its pictures and their rasterizing) takes at most this share of the machine's \
+             CPU. On a software rasterizer a picture costs tens of milliseconds.",
+        );
+        if running {
+            let every = self.picture_interval();
+            let cost = self.budget.cost().map_or(String::new(), |c| {
+                format!(", {:.0} ms of CPU each", c * 1e3)
+            });
+            ui.label(format!("a picture every {every:.2} s{cost}"));
+        }
         ui.horizontal(|ui| {
             ui.add(
                 egui::TextEdit::singleline(&mut self.scene_path)

@@ -248,3 +248,52 @@ fn shared_tessellation_values_follow_grain_ids() {
     u.ids[0] = u32::MAX - 1;
     assert!(cells.values_for(&u, ColorBy::Lffs).is_none());
 }
+
+/// New snapshots the view adopts in `seconds` of frames while the simulation runs.
+fn adoptions(app: &mut ExplorerApp, ctx: &egui::Context, seconds: f64) -> usize {
+    let t0 = std::time::Instant::now();
+    let mut last = app.snapshot().map(|s| s.step);
+    let mut n = 0;
+    while t0.elapsed().as_secs_f64() < seconds {
+        run_frame(ctx, app);
+        let now = app.snapshot().map(|s| s.step);
+        if now != last {
+            n += 1;
+            last = now;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    n
+}
+
+#[test]
+fn running_view_keeps_to_the_cpu_budget() {
+    let args = GuiArgs {
+        steps_per_frame: Some(5),
+        ..GuiArgs::default()
+    };
+    let mut app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
+    let ctx = egui::Context::default();
+    let t0 = std::time::Instant::now();
+    while !app.frame.as_ref().is_some_and(|f| f.running) && t0.elapsed() < T {
+        run_frame(&ctx, &mut app);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(app.frame.as_ref().is_some_and(|f| f.running));
+    // As if measured: pictures that cost one second's budget each (share × cores CPU s).
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cost = f64::from(app.budget.share) * cores as f64;
+    let t = std::time::Instant::now();
+    app.budget.observe(t, 0, 0);
+    app.budget
+        .observe(t + Duration::from_secs(2), (10.0 * cost * 1e9) as u64, 10);
+    assert!((app.picture_interval() - 1.0).abs() < 1e-3);
+    // Within the budget: one new picture a second (the first may come at once).
+    let within = adoptions(&mut app, &ctx, 2.5);
+    assert!((1..=4).contains(&within), "{within} pictures in 2.5 s");
+    // Without it, the view follows at `view_rate` (30 a second).
+    app.budget_on = false;
+    assert!((app.picture_interval() - 1.0 / app.view_rate).abs() < 1e-6);
+    let free = adoptions(&mut app, &ctx, 2.5);
+    assert!(free >= 10, "{free} pictures in 2.5 s without the budget");
+}

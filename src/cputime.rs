@@ -1,0 +1,98 @@
+//! CPU time of this process's threads, read from the scheduler (Linux `/proc`): what the
+//! window's pictures cost the simulation, and what the benchmarks report beside wall time.
+
+use std::path::Path;
+
+/// This process's threads, one directory each.
+pub const OWN_THREADS: &str = "/proc/self/task";
+
+/// Sum of the run times in ns (first field of `schedstat`) of the threads listed under `tasks`
+/// (one directory each, with `comm` and `schedstat`), leaving out those whose name starts
+/// with `skip`; None where the listing or a time cannot be read.
+pub fn threads_cpu_ns(tasks: &Path, skip: Option<&str>) -> Option<u64> {
+    let mut total = 0u64;
+    for task in std::fs::read_dir(tasks).ok()? {
+        let dir = task.ok()?.path();
+        // A thread may end between the listing and the reads: it is left out.
+        if let Some(skip) = skip {
+            let Ok(name) = std::fs::read_to_string(dir.join("comm")) else {
+                continue;
+            };
+            if name.starts_with(skip) {
+                continue;
+            }
+        }
+        let Ok(stat) = std::fs::read_to_string(dir.join("schedstat")) else {
+            continue;
+        };
+        total += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total)
+}
+
+/// CPU time of all this process's threads so far, in ns.
+pub fn process_cpu_ns() -> Option<u64> {
+    threads_cpu_ns(Path::new(OWN_THREADS), None)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::{Duration, Instant};
+
+    const SIM: &str = "fivefold-sim";
+
+    #[test]
+    fn thread_times_leave_out_the_simulation() {
+        let root = std::env::temp_dir().join(format!("fivefold-tasks-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        for (tid, name, ns) in [
+            (1, "fivefold", 3_000),
+            (2, "fivefold-sim", 500_000),
+            (3, "fivefold-sim-0", 700_000),
+            (4, "llvmpipe-0", 40_000),
+        ] {
+            let d = root.join(tid.to_string());
+            std::fs::create_dir_all(&d).unwrap();
+            std::fs::write(d.join("comm"), format!("{name}\n")).unwrap();
+            std::fs::write(d.join("schedstat"), format!("{ns} 17 99\n")).unwrap();
+        }
+        // A thread that ended between the listing and the reads.
+        std::fs::create_dir_all(root.join("5")).unwrap();
+        assert_eq!(threads_cpu_ns(&root, Some(SIM)), Some(43_000));
+        std::fs::write(root.join("4").join("schedstat"), "garbage").unwrap();
+        assert_eq!(threads_cpu_ns(&root, Some(SIM)), None);
+        std::fs::remove_dir_all(&root).unwrap();
+        assert_eq!(threads_cpu_ns(&root, Some(SIM)), None);
+    }
+
+    #[test]
+    fn live_thread_times_grow() {
+        // This thread alone (other tests' threads come and go), through the real files.
+        let root = std::env::temp_dir().join(format!("fivefold-self-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        std::fs::create_dir_all(&root).unwrap();
+        #[cfg(unix)]
+        std::os::unix::fs::symlink("/proc/thread-self", root.join("me")).unwrap();
+        let Some(before) = threads_cpu_ns(&root, Some(SIM)).filter(|&t| t > 0) else {
+            let _ = std::fs::remove_dir_all(&root);
+            return; // no /proc: nothing to read
+        };
+        // Spin until this thread has run 50 ms more, however busy the machine.
+        let deadline = Instant::now() + Duration::from_secs(60);
+        let mut x = 0u64;
+        let mut now = before;
+        while now < before + 50_000_000 && Instant::now() < deadline {
+            for _ in 0..10_000 {
+                x = std::hint::black_box(x.wrapping_add(1));
+            }
+            now = threads_cpu_ns(&root, Some(SIM)).unwrap();
+        }
+        assert!(now >= before + 50_000_000, "{before} → {now} ns");
+        // Under a simulation name the same thread is not the window's.
+        let _ = std::fs::write("/proc/thread-self/comm", "fivefold-sim-9");
+        let skipped = threads_cpu_ns(&root, Some(SIM));
+        std::fs::remove_dir_all(&root).unwrap();
+        assert_eq!(skipped, Some(0));
+    }
+}
