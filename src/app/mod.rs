@@ -253,8 +253,8 @@ pub struct ExplorerApp {
     /// Newest frame from the simulation thread (status, plots).
     pub frame: Option<Arc<SimFrame>>,
     /// The snapshot the 3-D view shows, picks in and inspects: the newest one, but while the
-    /// simulation runs at most `view_rate` times a second (each new picture costs a
-    /// tessellation and a render that would otherwise take the simulation's cores).
+    /// simulation runs once a `picture_interval` (each new picture costs CPU that would
+    /// otherwise be the simulation's).
     shown: Option<Arc<Snapshot>>,
     shown_at: Instant,
     /// Most new pictures per second while running.
@@ -401,7 +401,7 @@ impl ExplorerApp {
     }
 
     /// Moves the view to the newest snapshot when it is due: at once while paused (a single
-    /// step must show), otherwise at most `view_rate` times a second.
+    /// step must show), otherwise once a `picture_interval`.
     fn update_shown(&mut self) {
         let newer = self.shown_behind();
         let Some(f) = &self.frame else {
