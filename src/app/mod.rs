@@ -51,7 +51,7 @@ pub struct GuiArgs {
     pub pictures_per_s: Option<f32>,
     /// While running, the window (its pictures above all) takes at most this share of the
     /// machine's CPU, in percent, and spaces its pictures to stay under it (default 8).
-    #[arg(long, value_parser = parse_percent)]
+    #[arg(long, value_parser = parse_percent, allow_negative_numbers = true)]
     pub window_cpu: Option<f32>,
 }
 

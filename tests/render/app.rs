@@ -297,3 +297,37 @@ fn running_view_keeps_to_the_cpu_budget() {
     let free = adoptions(&mut app, &ctx, 2.5);
     assert!(free >= 10, "{free} pictures in 2.5 s without the budget");
 }
+
+#[test]
+fn window_cpu_flag_takes_a_share_and_names_bad_ones() {
+    use clap::Parser;
+    use fivefold::cli::{Cli, Command};
+    let share = |args: &[&str]| match Cli::try_parse_from(args) {
+        Ok(Cli {
+            command: Some(Command::Gui(g)),
+        }) => Ok(g.window_cpu),
+        Ok(other) => panic!("not the gui: {other:?}"),
+        Err(e) => Err(e.to_string()),
+    };
+    assert_eq!(share(&["fivefold", "gui"]), Ok(None));
+    assert_eq!(
+        share(&["fivefold", "gui", "--window-cpu", "5"]),
+        Ok(Some(5.0))
+    );
+    assert_eq!(
+        share(&["fivefold", "gui", "--window-cpu", "12.5%"]),
+        Ok(Some(12.5))
+    );
+    for bad in ["0", "150", "-3", "lots"] {
+        let e = share(&["fivefold", "gui", "--window-cpu", bad]).unwrap_err();
+        assert!(e.contains("--window-cpu") && e.contains(bad), "{bad}: {e}");
+    }
+    // The share reaches the budget.
+    let args = GuiArgs {
+        paused: true,
+        window_cpu: Some(5.0),
+        ..GuiArgs::default()
+    };
+    let app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
+    assert!((app.budget.share - 0.05).abs() < 1e-6);
+}
