@@ -15,7 +15,7 @@ pub const DEFAULT_SHARE: f32 = 0.08;
 
 /// Thread names of the simulation (its controller and its worker pool); every other thread of
 /// the process counts as the window's.
-const SIM_THREAD_PREFIX: &str = "fivefold-sim";
+pub const SIM_THREAD_PREFIX: &str = "fivefold-sim";
 
 /// Readings closer together than this are merged: a picture's cost shows in whole scheduler
 /// ticks, and the rasterizer finishes a picture after the frame that asked for it.

@@ -331,3 +331,38 @@ fn window_cpu_flag_takes_a_share_and_names_bad_ones() {
     let app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
     assert!((app.budget.share - 0.05).abs() < 1e-6);
 }
+
+#[test]
+fn the_simulation_threads_carry_the_name_the_budget_leaves_out() {
+    use fivefold::app::budget::SIM_THREAD_PREFIX;
+    if std::fs::metadata("/proc/self/task").is_err() {
+        return; // no /proc: the budget reads nothing either
+    }
+    let sim = SimHandle::spawn(DEFAULT_SCENE.into(), "default.toml".into(), true, None);
+    let s0 = sim.wait_for(T, |_| true).unwrap().snapshot.step;
+    sim.wait_for(T, |f| f.snapshot.step >= s0 + 200).unwrap();
+    // Every thread that stepped the simulation is named so; they have run.
+    let named: Vec<(String, u64)> = std::fs::read_dir("/proc/self/task")
+        .unwrap()
+        .filter_map(|t| {
+            let dir = t.ok()?.path();
+            let name = std::fs::read_to_string(dir.join("comm")).ok()?;
+            let ns = std::fs::read_to_string(dir.join("schedstat")).ok()?;
+            let ns = ns.split_whitespace().next()?.parse().ok()?;
+            name.starts_with(SIM_THREAD_PREFIX)
+                .then(|| (name.trim().to_string(), ns))
+        })
+        .collect();
+    assert!(
+        named.iter().any(|(n, _)| n == SIM_THREAD_PREFIX),
+        "the simulation thread: {named:?}"
+    );
+    let workers = named
+        .iter()
+        .filter(|(n, _)| n.len() > SIM_THREAD_PREFIX.len());
+    assert!(
+        workers.clone().count() >= 1 && workers.clone().all(|(_, ns)| *ns > 0),
+        "its workers, all run: {named:?}"
+    );
+    sim.send(SimCommand::Pause);
+}
