@@ -355,7 +355,10 @@ fn render_bench(steps: u64) -> Result<()> {
         // simulation on a machine without a GPU.
         let cpu = match (cpu0, crate::cputime::process_cpu_ns()) {
             (Some(a), Some(b)) => {
-                format!(", {:.1} ms of CPU", (b - a) as f64 * 1e-6 / t.len() as f64)
+                format!(
+                    ", {:.1} ms of CPU",
+                    b.saturating_sub(a) as f64 * 1e-6 / t.len() as f64
+                )
             }
             _ => String::new(),
         };

@@ -8,9 +8,12 @@ pub const OWN_THREADS: &str = "/proc/self/task";
 
 /// Sum of the run times in ns (first field of `schedstat`) of the threads listed under `tasks`
 /// (one directory each, with `comm` and `schedstat`), leaving out those whose name starts
-/// with `skip`; None where the listing or a time cannot be read.
+/// with `skip`; None where the listing or a time cannot be read, or where no thread has a
+/// time (a kernel without scheduler statistics).
 pub fn threads_cpu_ns(tasks: &Path, skip: Option<&str>) -> Option<u64> {
     let mut total = 0u64;
+    // Threads not left out by name, and those of them whose time was read.
+    let (mut counted, mut read) = (0usize, 0usize);
     for task in std::fs::read_dir(tasks).ok()? {
         let dir = task.ok()?.path();
         // A thread may end between the listing and the reads: it is left out.
@@ -22,12 +25,14 @@ pub fn threads_cpu_ns(tasks: &Path, skip: Option<&str>) -> Option<u64> {
                 continue;
             }
         }
+        counted += 1;
         let Ok(stat) = std::fs::read_to_string(dir.join("schedstat")) else {
             continue;
         };
         total += stat.split_whitespace().next()?.parse::<u64>().ok()?;
+        read += 1;
     }
-    Some(total)
+    (read > 0 || counted == 0).then_some(total)
 }
 
 /// CPU time of all this process's threads so far, in ns.
@@ -60,6 +65,12 @@ mod tests {
         // A thread that ended between the listing and the reads.
         std::fs::create_dir_all(root.join("5")).unwrap();
         assert_eq!(threads_cpu_ns(&root, Some(SIM)), Some(43_000));
+        // No thread with a time (no scheduler statistics): nothing can be said.
+        let bare = root.join("bare");
+        std::fs::create_dir_all(bare.join("9")).unwrap();
+        std::fs::write(bare.join("9").join("comm"), "fivefold\n").unwrap();
+        assert_eq!(threads_cpu_ns(&bare, Some(SIM)), None);
+        std::fs::remove_dir_all(&bare).unwrap();
         std::fs::write(root.join("4").join("schedstat"), "garbage").unwrap();
         assert_eq!(threads_cpu_ns(&root, Some(SIM)), None);
         std::fs::remove_dir_all(&root).unwrap();
@@ -90,8 +101,10 @@ mod tests {
         }
         assert!(now >= before + 50_000_000, "{before} → {now} ns");
         // Under a simulation name the same thread is not the window's.
+        let name = std::fs::read_to_string("/proc/thread-self/comm").unwrap_or_default();
         let _ = std::fs::write("/proc/thread-self/comm", "fivefold-sim-9");
         let skipped = threads_cpu_ns(&root, Some(SIM));
+        let _ = std::fs::write("/proc/thread-self/comm", name.trim());
         std::fs::remove_dir_all(&root).unwrap();
         assert_eq!(skipped, Some(0));
     }

@@ -13,8 +13,9 @@ use std::time::Instant;
 /// runs. The simulation's slowdown measured about 0.6 times the window's share on two cores.
 pub const DEFAULT_SHARE: f32 = 0.08;
 
-/// Thread names of the simulation (its controller and its worker pool); every other thread of
-/// the process counts as the window's.
+/// Thread names of the simulation (its controller, its worker pool and any thread they start
+/// unnamed, which inherits the name); every other thread of the process counts as the
+/// window's.
 pub const SIM_THREAD_PREFIX: &str = "fivefold-sim";
 
 /// Readings closer together than this are merged: a picture's cost shows in whole scheduler
@@ -27,6 +28,10 @@ const SMOOTHING: f64 = 0.5;
 /// Interval between pictures until the first reading: the cost is unknown, and at a GPU's
 /// rate a software rasterizer would spend a whole second's budget many times over.
 pub const FIRST_INTERVAL: f32 = 0.2;
+
+/// Longest interval between pictures the budget asks for: however dear a picture, the view
+/// stays alive.
+pub const MAX_INTERVAL: f32 = 2.0;
 
 /// Spaces pictures so that the window's CPU stays under `share` of the machine.
 #[derive(Clone, Debug)]
@@ -80,10 +85,11 @@ impl CpuBudget {
     }
 
     /// Shortest interval between pictures, in seconds, that keeps the window under its share
-    /// (`FIRST_INTERVAL` before the first reading).
+    /// (`FIRST_INTERVAL` before the first reading), at most `MAX_INTERVAL`.
     pub fn min_interval(&self) -> f32 {
         self.cost
             .map_or(FIRST_INTERVAL, |c| interval_for(c, self.share, self.cores))
+            .min(MAX_INTERVAL)
     }
 }
 
@@ -141,5 +147,11 @@ mod tests {
         // No new picture: no reading.
         b.observe(t0 + Duration::from_secs(9), 9_200_000_000, 103);
         assert!((b.cost().unwrap() - 0.05).abs() < 1e-12);
+        // However dear the pictures, the view stays alive.
+        b.interrupt();
+        b.observe(t0 + Duration::from_secs(10), 10_000_000_000, 103);
+        b.observe(t0 + Duration::from_secs(12), 30_000_000_000, 104);
+        assert!(b.cost().unwrap() > 5.0);
+        assert_eq!(b.min_interval(), MAX_INTERVAL);
     }
 }

@@ -55,13 +55,19 @@ pub struct GuiArgs {
     pub window_cpu: Option<f32>,
 }
 
-/// A percentage in (0, 100].
+/// A percentage from 0.1 to 100.
 fn parse_percent(text: &str) -> Result<f32, String> {
     match text.trim().trim_end_matches('%').parse::<f32>() {
-        Ok(p) if p > 0.0 && p <= 100.0 => Ok(p),
-        Ok(p) => Err(format!("{p} is not a share in (0, 100] %")),
+        Ok(p) if (0.1..=100.0).contains(&p) => Ok(p),
+        Ok(p) => Err(format!("{p} is not a share from 0.1 to 100 %")),
         Err(e) => Err(format!("`{text}`: {e}")),
     }
+}
+
+/// A share (0..1) as a percentage with one decimal where it has one: "8", "12.5".
+fn percent(share: f32) -> String {
+    let p = format!("{:.1}", share * 100.0);
+    p.strip_suffix(".0").map_or(p.clone(), str::to_string)
 }
 
 fn scene_source(args: &GuiArgs) -> Result<(String, String)> {
@@ -195,6 +201,8 @@ type RenderKey = picture::PictureKey;
 pub const DEFAULT_VIEW_RATE: f32 = 30.0;
 /// How often the window reads its CPU time while the simulation runs.
 const BUDGET_READ: Duration = Duration::from_millis(250);
+/// Longest wait for the simulation's next frame when the window has no wake-up from it.
+const WAIT_FALLBACK: Duration = Duration::from_secs(1);
 /// After the camera last moved, the view renders at half resolution for this long.
 const INTERACTIVE: Duration = Duration::from_millis(300);
 
@@ -429,10 +437,13 @@ impl ExplorerApp {
     }
 
     /// Reads the window's CPU time while the simulation runs and the camera rests (the
-    /// frames the budget is for); other frames interrupt the reading.
-    fn meter_budget(&mut self, idle: bool) {
+    /// frames the budget is for); other frames interrupt the reading. So do frames with
+    /// input: a pointer moving over the panels repaints the window without a new picture, and
+    /// charging those frames to the pictures would space them ever further.
+    fn meter_budget(&mut self, ui: &egui::Ui, idle: bool) {
         let watching = self.frame.as_ref().is_some_and(|f| f.running) && !self.camera_moving();
-        if !watching || idle {
+        let input = ui.input(|i| !i.events.is_empty());
+        if !watching || idle || input {
             self.budget.interrupt();
             return;
         }
@@ -668,7 +679,7 @@ impl ExplorerApp {
                             "window, watching (at most {:.0} pictures/s{}): {} frames in {:.2} s = {:.1} frames/s, {:.1} new pictures/s, window {:.1} % of the CPU ({cores} cores); simulation {rate:.1} steps/s, {:+.1} % against idle ({} grains, view {}×{} px)",
                             self.view_rate,
                             if self.budget_on {
-                                format!(", window under {:.0} %", self.budget.share * 100.0)
+                                format!(", window under {} %", percent(self.budget.share))
                             } else {
                                 String::new()
                             },
@@ -776,7 +787,7 @@ impl ExplorerApp {
             .bench
             .as_ref()
             .is_some_and(|b| b.phase == BenchPhase::Orbit);
-        self.meter_budget(bench_idle);
+        self.meter_budget(ui, bench_idle);
         if bench_idle {
             return;
         }
@@ -784,10 +795,17 @@ impl ExplorerApp {
             ui.ctx().request_repaint();
         } else if self.frame.as_ref().is_some_and(|f| f.running) || self.shown_behind() {
             // Due one picture interval after the last picture, not after this frame.
-            let interval = self.picture_interval();
-            let left = (interval - self.shown_at.elapsed().as_secs_f32()).max(0.005);
-            ui.ctx()
-                .request_repaint_after(Duration::from_secs_f32(left));
+            let left = self.picture_interval() - self.shown_at.elapsed().as_secs_f32();
+            if left > 0.0 {
+                ui.ctx()
+                    .request_repaint_after(Duration::from_secs_f32(left));
+            } else if self.shown_behind() || self.sim.want_next() {
+                ui.ctx().request_repaint();
+            } else {
+                // Due, but the simulation is between frames (a slow batch): its next
+                // publication wakes the window, instead of a frame every few milliseconds.
+                ui.ctx().request_repaint_after(WAIT_FALLBACK);
+            }
         }
         if self.camera_moving() {
             // Back to full resolution once the camera rests.
@@ -851,10 +869,9 @@ impl ExplorerApp {
             "How often at most the 3-D view shows a new state while running. Each picture \
              costs CPU taken from the simulation's cores.",
         );
-        let share = self.budget.share * 100.0;
         ui.checkbox(
             &mut self.budget_on,
-            format!("window under {share:.0} % of the CPU"),
+            format!("window under {} % of the CPU", percent(self.budget.share)),
         )
         .on_hover_text(
             "While the simulation runs, space the pictures so that the window (its layout, \

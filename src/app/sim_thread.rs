@@ -307,6 +307,8 @@ pub struct SimHandle {
     /// Steps run since the thread started (across resets), updated after every batch of
     /// steps: read at any time (the window benchmark) without waiting for a published frame.
     steps_run: Arc<AtomicU64>,
+    /// The window waits for the next frame: its publication calls `notify`.
+    wanted: Arc<AtomicBool>,
 }
 
 impl SimHandle {
@@ -322,7 +324,13 @@ impl SimHandle {
         let latest = Latest::default();
         let alive = Arc::new(AtomicBool::new(true));
         let steps_run = Arc::new(AtomicU64::new(0));
-        let (l2, a2, s2) = (latest.clone(), alive.clone(), steps_run.clone());
+        let wanted = Arc::new(AtomicBool::new(false));
+        let (l2, a2, s2, w2) = (
+            latest.clone(),
+            alive.clone(),
+            steps_run.clone(),
+            wanted.clone(),
+        );
         let thread = std::thread::Builder::new()
             .name("fivefold-sim".into())
             .spawn(move || {
@@ -332,15 +340,24 @@ impl SimHandle {
                 // second one (nice +10) let every wake-up of the window preempt a worker and
                 // stall its partner: −22 % instead of −15 % while watching.
                 lower_priority();
+                // Sized without touching rayon's global pool: made from this thread, its
+                // workers would take this thread's name and notch, though they serve the
+                // window (its own tessellations), whose CPU budget counts threads by name.
+                let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
                 let pool = rayon::ThreadPoolBuilder::new()
-                    .num_threads(rayon::current_num_threads())
+                    .num_threads(workers)
                     .thread_name(|i| format!("fivefold-sim-{i}"))
                     .build();
-                let mut sim = Sim::new(scene_text, file, running, l2, notify);
-                sim.step_counter = s2;
+                // The first build runs on the simulation's workers too.
+                let start = move || {
+                    let mut sim = Sim::new(scene_text, file, running, l2, notify);
+                    sim.step_counter = s2;
+                    sim.wanted = w2;
+                    sim.serve(rx);
+                };
                 match pool {
-                    Ok(pool) => pool.install(|| sim.serve(rx)),
-                    Err(_) => sim.serve(rx),
+                    Ok(pool) => pool.install(start),
+                    Err(_) => start(),
                 }
                 a2.store(false, Ordering::SeqCst);
             })
@@ -351,7 +368,16 @@ impl SimHandle {
             thread: Some(thread),
             alive,
             steps_run,
+            wanted,
         }
+    }
+
+    /// Asks for a wake-up (`notify`) when the next frame is published; returns whether one
+    /// already waits to be taken (then no wake-up comes for it).
+    pub fn want_next(&self) -> bool {
+        self.wanted.store(true, Ordering::SeqCst);
+        // Checked after the flag is up: a frame published in between is not missed.
+        self.latest.is_full()
     }
 
     /// Steps run since the thread started, across resets (as of its last batch of steps).
@@ -419,6 +445,8 @@ struct Sim {
     last_publish: Instant,
     cells: Option<Arc<GrainCells>>,
     step_counter: Arc<AtomicU64>,
+    /// Set by the window when it waits for the next frame (`SimHandle::want_next`).
+    wanted: Arc<AtomicBool>,
     /// An open `RunFor`: id, first step, step to stop at, start.
     run_for: Option<(u32, u64, u64, Instant)>,
     ran_for: Option<(u32, u64, Duration)>,
@@ -468,6 +496,7 @@ impl Sim {
             last_publish: Instant::now(),
             cells: None,
             step_counter: Arc::default(),
+            wanted: Arc::default(),
             run_for: None,
             ran_for: None,
         };
@@ -728,9 +757,13 @@ impl Sim {
             pending_reset: self.pending_reset,
         };
         self.latest.put(Arc::new(f));
-        // Only changes of state wake the window; while running it fetches frames at its own
-        // picture rate (a wake-up per frame would repaint it 30 times a second).
-        if force && let Some(n) = &self.notify {
+        // Only changes of state, or a window waiting for this frame, wake the window; while
+        // running it fetches frames at its own picture rate (a wake-up per frame would
+        // repaint it 30 times a second).
+        let wanted = self.wanted.swap(false, Ordering::SeqCst);
+        if (force || wanted)
+            && let Some(n) = &self.notify
+        {
             n();
         }
     }

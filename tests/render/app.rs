@@ -272,7 +272,10 @@ fn running_view_keeps_to_the_cpu_budget() {
         steps_per_frame: Some(5),
         ..GuiArgs::default()
     };
-    let mut app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
+    // Sheared ten times as far: it cannot finish within the test on a fast machine.
+    let long = DEFAULT_SCENE.replace("strain = 2.0 ", "strain = 20.0 ");
+    assert_ne!(long, DEFAULT_SCENE);
+    let mut app = ExplorerApp::new(long, "default.toml".into(), &args, None);
     let ctx = egui::Context::default();
     let t0 = std::time::Instant::now();
     while !app.frame.as_ref().is_some_and(|f| f.running) && t0.elapsed() < T {
@@ -284,6 +287,8 @@ fn running_view_keeps_to_the_cpu_budget() {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let cost = f64::from(app.budget.share) * cores as f64;
     let t = std::time::Instant::now();
+    // Whatever the window has read so far is dropped: these are the readings.
+    app.budget.interrupt();
     app.budget.observe(t, 0, 0);
     app.budget
         .observe(t + Duration::from_secs(2), (10.0 * cost * 1e9) as u64, 10);
@@ -318,7 +323,11 @@ fn window_cpu_flag_takes_a_share_and_names_bad_ones() {
         share(&["fivefold", "gui", "--window-cpu", "12.5%"]),
         Ok(Some(12.5))
     );
-    for bad in ["0", "150", "-3", "lots"] {
+    assert_eq!(
+        share(&["fivefold", "gui", "--window-cpu", "0.1"]),
+        Ok(Some(0.1))
+    );
+    for bad in ["0", "0.01", "150", "-3", "lots"] {
         let e = share(&["fivefold", "gui", "--window-cpu", bad]).unwrap_err();
         assert!(e.contains("--window-cpu") && e.contains(bad), "{bad}: {e}");
     }
@@ -341,7 +350,7 @@ fn the_simulation_threads_carry_the_name_the_budget_leaves_out() {
     let sim = SimHandle::spawn(DEFAULT_SCENE.into(), "default.toml".into(), true, None);
     let s0 = sim.wait_for(T, |_| true).unwrap().snapshot.step;
     sim.wait_for(T, |f| f.snapshot.step >= s0 + 200).unwrap();
-    // Every thread that stepped the simulation is named so; they have run.
+    // The threads that step the simulation are named so.
     let named: Vec<(String, u64)> = std::fs::read_dir("/proc/self/task")
         .unwrap()
         .filter_map(|t| {
@@ -357,12 +366,20 @@ fn the_simulation_threads_carry_the_name_the_budget_leaves_out() {
         named.iter().any(|(n, _)| n == SIM_THREAD_PREFIX),
         "the simulation thread: {named:?}"
     );
-    let workers = named
-        .iter()
-        .filter(|(n, _)| n.len() > SIM_THREAD_PREFIX.len());
+    // Its workers (this test's and other tests' simulations): some of them have run.
     assert!(
-        workers.clone().count() >= 1 && workers.clone().all(|(_, ns)| *ns > 0),
-        "its workers, all run: {named:?}"
+        named
+            .iter()
+            .any(|(n, ns)| n.len() > SIM_THREAD_PREFIX.len() && *ns > 0),
+        "its workers: {named:?}"
+    );
+    // rayon's global pool serves the window (its own tessellations): not named so, even when
+    // the simulation started first.
+    let global: Vec<String> =
+        rayon::broadcast(|_| std::fs::read_to_string("/proc/thread-self/comm").unwrap_or_default());
+    assert!(
+        global.iter().all(|n| !n.starts_with(SIM_THREAD_PREFIX)),
+        "global pool: {global:?}"
     );
     sim.send(SimCommand::Pause);
 }
