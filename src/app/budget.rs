@@ -1,7 +1,7 @@
 //! The window's share of the machine's CPU while the simulation runs.
 //!
 //! Every new picture of a running simulation costs CPU that the simulation's workers would
-//! otherwise have: a few milliseconds of layout and culling with a GPU, some 50 ms with a
+//! otherwise have: a few milliseconds of layout and culling with a GPU, 50–65 ms with a
 //! software rasterizer. A fixed picture rate is either wasteful on a GPU or too costly on a
 //! CPU-only machine, so the window measures what its pictures cost (the CPU time of every
 //! thread of the process but the simulation's) and spaces them so that the window stays under
@@ -10,7 +10,7 @@
 use std::time::Instant;
 
 /// Default share of the machine's CPU (all cores) the window may take while the simulation
-/// runs. The simulation's slowdown measured about 0.6 times the window's share on two cores.
+/// runs. The simulation's slowdown measured about half the window's share on two cores.
 pub const DEFAULT_SHARE: f32 = 0.08;
 
 /// Thread names of the simulation (its controller, its worker pool and any thread they start
@@ -73,8 +73,8 @@ impl CpuBudget {
         self.start = Some((now, cpu_ns, pictures));
     }
 
-    /// Ends the reading under way (the simulation paused or the camera moved: those frames cost
-    /// otherwise and do not count).
+    /// Ends the reading under way (the simulation paused, the camera moved or input came:
+    /// those frames cost otherwise and do not count).
     pub fn interrupt(&mut self) {
         self.start = None;
     }
