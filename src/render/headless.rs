@@ -119,7 +119,7 @@ impl Renderer {
         &self.queue
     }
 
-    /// See [`SceneRenderer::set_occlusion_culling`].
+    /// See [`crate::render::SceneRenderer::set_occlusion_culling`].
     pub fn set_occlusion_culling(&mut self, on: bool) {
         self.scene.set_occlusion_culling(on);
     }
