@@ -53,6 +53,9 @@ pub struct GuiArgs {
     /// machine's CPU, in percent, and spaces its pictures to stay under it (default 8).
     #[arg(long, value_parser = parse_percent, allow_negative_numbers = true)]
     pub window_cpu: Option<f32>,
+    /// Start with the controls and plots hidden (the H key or the view's button shows them).
+    #[arg(long)]
+    pub hide_panels: bool,
 }
 
 /// A percentage from 0.1 to 100.
@@ -271,6 +274,9 @@ pub struct ExplorerApp {
     pub budget: CpuBudget,
     pub budget_on: bool,
     budget_read_at: Instant,
+    /// The controls and plots are shown (hidden, the view has the whole window, and on a
+    /// software rasterizer each picture costs less).
+    pub panels: bool,
     /// When the user (or the benchmark) last moved the camera.
     camera_moved_at: Instant,
     /// The window draws with a software rasterizer (set each frame from eframe's adapter).
@@ -338,6 +344,7 @@ impl ExplorerApp {
             ),
             budget_on: true,
             budget_read_at: Instant::now(),
+            panels: !args.hide_panels,
             opts: ViewOptions {
                 show_strong: true,
                 color_by: args.color_by.unwrap_or(ColorBy::Lffs),
@@ -754,18 +761,23 @@ impl ExplorerApp {
 
         // Panels leave their fill to the clear colour (the same colour): on a software
         // rasterizer every filled pixel of every frame costs.
+        if !ui.ctx().egui_wants_keyboard_input() && ui.input(|i| i.key_pressed(egui::Key::H)) {
+            self.panels = !self.panels;
+        }
         let panel_frame = egui::Frame::side_top_panel(ui.style()).fill(Color32::TRANSPARENT);
-        egui::Panel::left("controls")
-            .frame(panel_frame)
-            .default_size(300.0)
-            .show(ui, |ui| {
-                egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
-            });
-        egui::Panel::bottom("plots")
-            .frame(panel_frame)
-            .default_size(200.0)
-            .resizable(true)
-            .show(ui, |ui| self.plots(ui));
+        if self.panels {
+            egui::Panel::left("controls")
+                .frame(panel_frame)
+                .default_size(300.0)
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical().show(ui, |ui| self.controls(ui));
+                });
+            egui::Panel::bottom("plots")
+                .frame(panel_frame)
+                .default_size(200.0)
+                .resizable(true)
+                .show(ui, |ui| self.plots(ui));
+        }
         // No panel fill under the picture: on a software rasterizer each filled pixel costs.
         egui::CentralPanel::no_frame().show(ui, |ui| self.central(ui, gpu));
 
@@ -814,7 +826,16 @@ impl ExplorerApp {
     }
 
     fn controls(&mut self, ui: &mut egui::Ui) {
-        ui.heading("fivefold");
+        ui.horizontal(|ui| {
+            ui.heading("fivefold");
+            if ui
+                .small_button("Hide panels")
+                .on_hover_text("The view takes the whole window (H shows the panels again)")
+                .clicked()
+            {
+                self.panels = false;
+            }
+        });
         let (running, step, stage, strain, sps, name, pending) = match &self.frame {
             Some(f) => (
                 f.running,
@@ -1148,6 +1169,16 @@ impl ExplorerApp {
             }
         }
         self.overlays(ui, rect);
+        if !self.panels {
+            let at = Rect::from_min_size(rect.min + Vec2::splat(8.0), Vec2::new(110.0, 22.0));
+            if ui
+                .put(at, egui::Button::new("Show panels"))
+                .on_hover_text("Controls and plots (H)")
+                .clicked()
+            {
+                self.panels = true;
+            }
+        }
     }
 
     fn render_texture(&mut self, ui: &egui::Ui, rs: &egui_wgpu::RenderState, size: (u32, u32)) {

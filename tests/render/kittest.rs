@@ -209,3 +209,25 @@ fn kittest_dragging_the_view_orbits_with_pictures_from_the_picture_thread() {
         "the picture thread's view differs from the window's: {same:.2} vs {turned:.2} for the turn"
     );
 }
+
+#[test]
+fn kittest_panels_hide_and_come_back() {
+    let mut h = harness();
+    assert!(h.query_by_label("Run").is_some() && h.query_by_label("Show panels").is_none());
+    assert!(
+        h.query_by_label("P_w (Pa)").is_some(),
+        "the plots are shown"
+    );
+    let with_panels = h.render().expect("render");
+    h.get_by_label("Hide panels").click();
+    step_until(&mut h, |app| !app.panels);
+    assert!(h.query_by_label("Run").is_none(), "controls still shown");
+    assert!(h.query_by_label("P_w (Pa)").is_none(), "plots still shown");
+    // The view takes the whole window: where the controls were, spheres are drawn now.
+    let alone = h.render().expect("render");
+    let left = difference(&with_panels, &alone, 0, 100, 300, 500);
+    assert!(left > 5.0, "the left of the window did not change: {left}");
+    h.get_by_label("Show panels").click();
+    step_until(&mut h, |app| app.panels);
+    assert!(h.query_by_label("Run").is_some(), "controls back");
+}
