@@ -79,6 +79,11 @@ impl CpuBudget {
         self.start = None;
     }
 
+    /// Cores of the machine the share is of.
+    pub fn cores(&self) -> usize {
+        self.cores as usize
+    }
+
     /// Window CPU seconds per picture, once measured.
     pub fn cost(&self) -> Option<f64> {
         self.cost

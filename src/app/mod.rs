@@ -69,8 +69,7 @@ fn parse_percent(text: &str) -> Result<f32, String> {
 
 /// A share (0..1) as a percentage with one decimal where it has one: "8", "12.5".
 fn percent(share: f32) -> String {
-    let p = format!("{:.1}", share * 100.0);
-    p.strip_suffix(".0").map_or(p.clone(), str::to_string)
+    format!("{}", (share * 1000.0).round() / 10.0)
 }
 
 fn scene_source(args: &GuiArgs) -> Result<(String, String)> {
@@ -448,7 +447,7 @@ impl ExplorerApp {
     /// input: a pointer moving over the panels repaints the window without a new picture, and
     /// charging those frames to the pictures would space them ever further.
     fn meter_budget(&mut self, ui: &egui::Ui, idle: bool) {
-        let watching = self.frame.as_ref().is_some_and(|f| f.running) && !self.camera_moving();
+        let watching = self.running() && !self.camera_moving();
         let input = ui.input(|i| !i.events.is_empty());
         if !watching || idle || input {
             self.budget.interrupt();
@@ -462,6 +461,11 @@ impl ExplorerApp {
             self.budget
                 .observe(self.budget_read_at, cpu, self.pictures_shown);
         }
+    }
+
+    /// Whether the simulation runs (as of its newest frame).
+    fn running(&self) -> bool {
+        self.frame.as_ref().is_some_and(|f| f.running)
     }
 
     /// The snapshot the view shows.
@@ -488,7 +492,7 @@ impl ExplorerApp {
     pub fn current_view(&mut self) -> Option<&ViewData> {
         let s = self.shown.clone()?;
         let opts = self.effective_options();
-        let running = self.frame.as_ref().is_some_and(|f| f.running);
+        let running = self.running();
         let stale = match &self.view {
             // Borrowed tessellation values are replaced by exact ones once the run stops.
             Some((step, o, _)) => {
@@ -675,7 +679,7 @@ impl ExplorerApp {
                         let [w, i] = b.totals;
                         let idle_rate = i.steps as f64 / i.seconds;
                         let rate = w.steps as f64 / w.seconds;
-                        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+                        let cores = self.budget.cores();
                         let share =
                             100.0 * w.window_cpu_ns as f64 * 1e-9 / (w.seconds * cores as f64);
                         println!(
@@ -805,7 +809,7 @@ impl ExplorerApp {
         }
         if orbiting {
             ui.ctx().request_repaint();
-        } else if self.frame.as_ref().is_some_and(|f| f.running) || self.shown_behind() {
+        } else if self.running() || self.shown_behind() {
             // Due one picture interval after the last picture, not after this frame.
             let left = self.picture_interval() - self.shown_at.elapsed().as_secs_f32();
             if left > 0.0 {
@@ -1186,7 +1190,7 @@ impl ExplorerApp {
         let step = self.snapshot().map_or(0, |s| s.step);
         // Antialiased unless a software rasterizer draws a live picture (the simulation runs or
         // the camera moves); a picture that stays is redrawn antialiased.
-        let live = self.frame.as_ref().is_some_and(|f| f.running) || self.camera_moving();
+        let live = self.running() || self.camera_moving();
         let fine = !(live && self.software);
         let key = (step, opts, self.camera, size, fine);
         let device = &rs.device;

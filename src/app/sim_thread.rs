@@ -350,10 +350,7 @@ impl SimHandle {
                     .build();
                 // The first build runs on the simulation's workers too.
                 let start = move || {
-                    let mut sim = Sim::new(scene_text, file, running, l2, notify);
-                    sim.step_counter = s2;
-                    sim.wanted = w2;
-                    sim.serve(rx);
+                    Sim::new(scene_text, file, running, l2, notify, s2, w2).serve(rx);
                 };
                 match pool {
                     Ok(pool) => pool.install(start),
@@ -469,6 +466,8 @@ impl Sim {
         running: bool,
         latest: Latest<SimFrame>,
         notify: Option<Box<dyn Fn() + Send>>,
+        step_counter: Arc<AtomicU64>,
+        wanted: Arc<AtomicBool>,
     ) -> Sim {
         let (scene, error) = match Scene::parse(&scene_text, &file) {
             Ok(s) => (s, None),
@@ -495,8 +494,8 @@ impl Sim {
             steps_per_s: 0.0,
             last_publish: Instant::now(),
             cells: None,
-            step_counter: Arc::default(),
-            wanted: Arc::default(),
+            step_counter,
+            wanted,
             run_for: None,
             ran_for: None,
         };

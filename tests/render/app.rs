@@ -110,20 +110,29 @@ fn run_frame(ctx: &egui::Context, app: &mut ExplorerApp) {
     let _ = ctx.run_ui(input, |ui| app.draw(ui, None));
 }
 
+/// A window on `scene`, stepped until `ready` holds for it.
+fn app_until(
+    scene: String,
+    args: &GuiArgs,
+    ready: impl Fn(&ExplorerApp) -> bool,
+) -> (egui::Context, ExplorerApp) {
+    let mut app = ExplorerApp::new(scene, "default.toml".into(), args, None);
+    let ctx = egui::Context::default();
+    let t0 = std::time::Instant::now();
+    while !ready(&app) && t0.elapsed() < T {
+        run_frame(&ctx, &mut app);
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(ready(&app), "the simulation thread did not get there");
+    (ctx, app)
+}
+
 fn paused_app() -> (egui::Context, ExplorerApp) {
     let args = GuiArgs {
         paused: true,
         ..GuiArgs::default()
     };
-    let mut app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
-    let ctx = egui::Context::default();
-    let t0 = std::time::Instant::now();
-    while app.frame.is_none() && t0.elapsed() < T {
-        run_frame(&ctx, &mut app);
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    assert!(app.frame.is_some(), "no frame from the simulation thread");
-    (ctx, app)
+    app_until(DEFAULT_SCENE.into(), &args, |app| app.frame.is_some())
 }
 
 #[test]
@@ -275,14 +284,9 @@ fn running_view_keeps_to_the_cpu_budget() {
     // Sheared ten times as far: it cannot finish within the test on a fast machine.
     let long = DEFAULT_SCENE.replace("strain = 2.0 ", "strain = 20.0 ");
     assert_ne!(long, DEFAULT_SCENE);
-    let mut app = ExplorerApp::new(long, "default.toml".into(), &args, None);
-    let ctx = egui::Context::default();
-    let t0 = std::time::Instant::now();
-    while !app.frame.as_ref().is_some_and(|f| f.running) && t0.elapsed() < T {
-        run_frame(&ctx, &mut app);
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    assert!(app.frame.as_ref().is_some_and(|f| f.running));
+    let (ctx, mut app) = app_until(long, &args, |app| {
+        app.frame.as_ref().is_some_and(|f| f.running)
+    });
     // As if measured: pictures that cost one second's budget each (share × cores CPU s).
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let cost = f64::from(app.budget.share) * cores as f64;
