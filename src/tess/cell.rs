@@ -8,7 +8,7 @@
 //!
 //! Clipping by a half-space `n·v <= rhs` classifies every vertex by its signed
 //! value `s = n·v - rhs` with a tolerance `tol` (in the units of `s`, see
-//! `grid.rs` for how it is scaled):
+//! `search.rs` for how it is scaled):
 //! * `s >  tol`: outside, removed;
 //! * `|s| <= tol`: "on" the plane, kept and reused as the crossing point of its
 //!   edges to outside vertices (no near-duplicate vertex is created; this is
@@ -25,7 +25,17 @@
 // force); production cells are cut in the dual representation (`dual.rs`).
 #![cfg_attr(not(test), allow(dead_code))]
 
-use super::FaceSource;
+use super::vector::{cross, dot, norm, sub};
+
+/// Where a face of a cell comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum FaceSource {
+    /// Radical plane with another sphere (or with a periodic image of the
+    /// same sphere, in very small periodic boxes).
+    Grain(u32),
+    /// A box plane on a non-periodic axis.
+    Boundary { axis: u8, upper: bool },
+}
 
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct FaceRec {
@@ -43,27 +53,6 @@ pub(crate) enum Clip {
     Failed,
 }
 
-#[inline]
-pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-#[inline]
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-#[inline]
-pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-#[inline]
-pub(crate) fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
-
 /// A convex polyhedron plus the scratch buffers needed to clip it. One
 /// instance is reused for all cells computed by a thread (no per-cell heap
 /// churn once the buffers have grown).
@@ -78,11 +67,6 @@ pub(crate) struct Poly {
     pub verts: Vec<[f64; 3]>,
     pub faces: Vec<FaceRec>,
     pub loops: Vec<u32>,
-    /// candidate buffer of the neighbour search (kept here for reuse)
-    pub(crate) cands: Vec<super::grid::Cand>,
-    pub(crate) keys: Vec<u64>,
-    /// the cell while it is being cut (converted to face loops at the end)
-    pub(crate) dual: super::dual::Dual,
     /// largest squared distance of a live vertex from the origin (kept up to
     /// date by [`Poly::clip`])
     pub rmax2: f64,
@@ -141,13 +125,6 @@ impl Poly {
         self.live_loops = 24;
         self.free.clear();
         self.rmax2 = self.max_r2();
-    }
-
-    /// Face loops from the dual representation `self.dual`.
-    pub fn load_dual(&mut self) {
-        let mut d = std::mem::take(&mut self.dual);
-        d.write_poly(self);
-        self.dual = d;
     }
 
     #[inline]

@@ -12,8 +12,8 @@
 //! again when the cell is converted to face loops, so 4-valent vertices of
 //! exact lattices come out as single vertices.
 
-use super::FaceSource;
-use super::cell::{Clip, FaceRec, Poly, cross, dot, norm, sub};
+use super::cell::{Clip, FaceRec, FaceSource, Poly};
+use super::vector::{cross, dot, norm, sub};
 
 #[derive(Clone, Copy, Default)]
 struct Tri {

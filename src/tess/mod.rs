@@ -5,7 +5,13 @@
 //! `[lo, hi]`, periodic on the axes flagged in `periodic` and bounded by the
 //! box planes on the others. Cells are computed independently (in parallel
 //! with rayon, results in index order) by clipping a box with the radical
-//! planes of neighbours found nearest-first on a grid (see `grid.rs`).
+//! planes of neighbours found nearest-first on a grid.
+//!
+//! The parts, each using only those listed before it: `vector.rs` (cross, dot…),
+//! `cell.rs` (one convex cell and its plane cut, kept as face loops), `dual.rs` (the
+//! cell as vertex triples while it is cut), `grid.rs` (the spheres binned into
+//! blocks), `search.rs` (the nearest-first search that cuts a cell, with its
+//! workspace); this file validates the input and measures the cells.
 //!
 //! Heavily overlapping spheres may have an empty power cell; such cells are
 //! reported (`CellStats::empty`, `Tessellation::empty_cells`), never dropped.
@@ -16,37 +22,21 @@
 mod cell;
 mod dual;
 mod grid;
+mod search;
 #[cfg(test)]
 mod tests;
+mod vector;
 
-pub use cell::{Cell, CellFace};
+pub use cell::{Cell, CellFace, FaceSource};
+pub use grid::TessInput;
 
-use cell::{Poly, area_vector, norm, sub};
-use grid::{CellOutcome, Grid};
+use cell::{Poly, area_vector};
+use grid::Grid;
 use rayon::prelude::*;
+use search::{CellOutcome, SearchWorkspace};
 use std::io::Write;
 use std::path::Path;
-
-/// Where a face of a cell comes from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum FaceSource {
-    /// Radical plane with another sphere (or with a periodic image of the
-    /// same sphere, in very small periodic boxes).
-    Grain(u32),
-    /// A box plane on a non-periodic axis.
-    Boundary { axis: u8, upper: bool },
-}
-
-/// Input of the tessellation. Positions on periodic axes are wrapped into the
-/// box; on bounded axes they must lie inside `[lo, hi]`.
-#[derive(Clone, Copy, Debug)]
-pub struct TessInput<'a> {
-    pub positions: &'a [[f64; 3]],
-    pub radii: &'a [f64],
-    pub lo: [f64; 3],
-    pub hi: [f64; 3],
-    pub periodic: [bool; 3],
-}
+use vector::{dot, norm, sub};
 
 /// Small-feature filters applied before counting faces and edges.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -187,9 +177,11 @@ pub struct Tessellator {
     grid: Grid,
 }
 
-/// Per-thread scratch (polyhedron buffers + per-face work arrays).
+/// Per-thread scratch (search workspace, face loops, per-face work arrays).
 #[derive(Default)]
 struct Scratch {
+    search: SearchWorkspace,
+    /// The cell as face loops, when they are needed.
     poly: Poly,
     /// per raw face: (edge count, source, area)
     faces: Vec<(u32, FaceSource, f64)>,
@@ -218,11 +210,12 @@ impl Tessellator {
         if i >= self.len() {
             return None;
         }
-        let mut poly = Poly::default();
-        match self.grid.compute(i, &mut poly) {
+        let mut ws = SearchWorkspace::default();
+        match self.grid.compute(i, &mut ws) {
             CellOutcome::Empty => None,
             _ => Some({
-                poly.load_dual();
+                let mut poly = Poly::default();
+                ws.dual.write_poly(&mut poly);
                 Cell::from_poly(i, self.grid.pos[i], self.grid.radii[i], &poly)
             }),
         }
@@ -263,7 +256,7 @@ impl Tessellator {
         sc: &mut Scratch,
         via_loops: bool,
     ) -> (CellStats, bool) {
-        let outcome = self.grid.compute(i, &mut sc.poly);
+        let outcome = self.grid.compute(i, &mut sc.search);
         let r = self.grid.radii[i];
         let sphere = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
         if let CellOutcome::Empty = outcome {
@@ -282,13 +275,13 @@ impl Tessellator {
         let measured = if via_loops {
             None
         } else {
-            sc.poly.dual.measure(&mut sc.faces, &mut sc.edge_len)
+            sc.search.dual.measure(&mut sc.faces, &mut sc.edge_len)
         };
         let [mut volume, area, edge_sum] = match measured {
             Some(m) => m,
             None => {
                 // copied vertices: merge them in the face loops first
-                sc.poly.load_dual();
+                sc.search.dual.write_poly(&mut sc.poly);
                 let p = &sc.poly;
                 let mut volume = 0.0;
                 let mut area = 0.0;
@@ -296,7 +289,7 @@ impl Tessellator {
                 for f in &p.faces {
                     let lp = p.face_loop(f);
                     let av = area_vector(&p.verts, lp);
-                    volume += cell::dot(p.verts[lp[0] as usize], av);
+                    volume += dot(p.verts[lp[0] as usize], av);
                     let a = 0.5 * norm(av);
                     sc.faces.push((f.len, f.src, a));
                     area += a;

@@ -1,0 +1,61 @@
+//! The step's workspace: every scratch buffer the pipeline reuses from step to step.
+//!
+//! It sits beside the saved state in [`World`](super::World) as one value, is never saved,
+//! and is rebuilt from the state by [`Workspace::fit`] (after a rebuild, or after a checkpoint
+//! is loaded), so that a resumed run steps exactly as the uninterrupted one.
+
+use super::kinds::PairConstants;
+use crate::dem::blocks::PairBlocks;
+use crate::dem::material::Material;
+use crate::dem::neighbor::{Carry, NeighborList};
+use glam::DVec3;
+
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    /// Contact constants of the current spheres and pairs (kind table or per pair).
+    pub params: PairConstants,
+    /// Force on the first grain of each pair at the last evaluation (read by snapshots).
+    pub pair_f: Vec<DVec3>,
+    /// 1 where the pair touched at the last force evaluation.
+    pub pair_touch: Vec<u8>,
+    /// How the pair list is cut into blocks that scatter into their own accumulators.
+    pub blocks: PairBlocks,
+    /// Block accumulators: force and torque per slot.
+    pub acc: Vec<[DVec3; 2]>,
+    /// How the driven plate carries the grains in the displacement test (derived from the
+    /// list's reference positions, so a resumed run rebuilds at the same steps).
+    pub carry: Carry,
+}
+
+impl Workspace {
+    /// Sizes the per-pair scratch, the contact constants and the block plan to the current
+    /// spheres and neighbour list (a no-op when they already fit).
+    pub fn fit(&mut self, nlist: &NeighborList, radius: &[f64], mass: &[f64], mat: &Material) {
+        let n = radius.len();
+        let np = nlist.pairs.len();
+        if !self.params.is_current(n, np) {
+            self.params.refresh(radius, mass, mat, &nlist.pairs);
+        }
+        if self.pair_f.len() != np {
+            self.pair_f.clear();
+            self.pair_f.resize(np, DVec3::ZERO);
+        }
+        if self.pair_touch.len() != np {
+            // Unknown history: 1 makes the next evaluation look at every spring.
+            self.pair_touch.clear();
+            self.pair_touch.resize(np, 1);
+        }
+        if !self.blocks.is_current(nlist, n) {
+            self.blocks = PairBlocks::build(nlist, n);
+            self.acc.clear();
+            self.acc.resize(self.blocks.slots(), [DVec3::ZERO; 2]);
+        }
+    }
+
+    /// Marks every pair as possibly touching, so that the next evaluation checks all springs
+    /// (surviving springs sit at new indices after a rebuild).
+    pub fn reset_touch(&mut self, pairs: usize) {
+        self.pair_touch.clear();
+        self.pair_touch.resize(pairs, 1);
+    }
+}
