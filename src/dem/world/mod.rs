@@ -1,17 +1,17 @@
 //! The world: the saved state of the grains (per-grain arrays, plates, planes, neighbour list
-//! and springs) and the step that advances it, beside one [`Workspace`] of scratch buffers that
-//! is never saved.
+//! and springs) and the step that advances it, beside one `Workspace` (`workspace.rs`) that
+//! holds every scratch buffer and is never saved.
 //!
 //! [`World::step`] reads as its pipeline, one velocity-Verlet step:
-//! 1. drift ([`integrate`]): plates move, grains get their first half kick and drift;
-//! 2. neighbours ([`rebuild`]): the pair list is rebuilt when a grain may have moved too far;
-//! 3. forces ([`forces`]): pair forces, their gather per sphere, plane walls, plate totals;
+//! 1. drift (`integrate.rs`): plates move, grains get their first half kick and drift;
+//! 2. neighbours (`rebuild.rs`): the pair list is rebuilt when a grain may have moved too far;
+//! 3. forces (`forces.rs`): pair forces, their gather per sphere, plane walls, plate totals;
 //! 4. walls: the plates' servos read the new totals;
 //! 5. integrate: the second half kick (fused into the gather when no plane adds forces later);
 //! 6. checks: non-finite state, overlap, energy, every `check_interval` steps.
 //!
 //! The caller emits what it needs from the new state (a snapshot, a series row).
-//! Contact constants come from the kind table ([`kinds`]).
+//! Contact constants come from the kind table (`kinds.rs`).
 
 mod forces;
 mod integrate;
