@@ -1,5 +1,6 @@
 //! CPU time of this process's threads, read from the scheduler (Linux `/proc`): what the
-//! window's pictures cost the simulation, and what the benchmarks report beside wall time.
+//! window's pictures cost the simulation, and what the benchmarks report beside wall time;
+//! and the process's peak resident memory.
 
 use std::path::Path;
 
@@ -38,6 +39,14 @@ pub fn threads_cpu_ns(tasks: &Path, skip: Option<&str>) -> Option<u64> {
 /// CPU time of all this process's threads so far, in ns.
 pub fn process_cpu_ns() -> Option<u64> {
     threads_cpu_ns(Path::new(OWN_THREADS), None)
+}
+
+/// Peak resident memory of this process, from /proc (Linux), in MiB.
+pub fn peak_memory_mib() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb / 1024.0)
 }
 
 #[cfg(test)]

@@ -4,9 +4,7 @@
 pub mod analysis;
 #[cfg(feature = "gui")]
 pub mod app;
-pub mod bench;
-pub mod cli;
-pub mod convergence;
+pub mod cmd;
 pub mod cputime;
 pub mod dem;
 pub mod io;
@@ -14,8 +12,6 @@ pub mod io;
 pub mod record;
 #[cfg(feature = "render")]
 pub mod render;
-#[cfg(feature = "render")]
-pub mod render_cmd;
 pub mod run;
 pub mod scene;
 pub mod snapshot;

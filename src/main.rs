@@ -17,8 +17,8 @@ fn main() {
             unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
         }
     }
-    let cli = fivefold::cli::Cli::parse();
-    if let Err(e) = fivefold::cli::main_with(cli) {
+    let cli = fivefold::cmd::Cli::parse();
+    if let Err(e) = fivefold::cmd::main_with(cli) {
         eprintln!("error: {e:#}");
         std::process::exit(1);
     }

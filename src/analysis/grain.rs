@@ -256,6 +256,26 @@ pub fn tessellation(s: &Snapshot, filters: &Filters) -> anyhow::Result<crate::te
     tessellate(&input, filters).map_err(|e| anyhow::anyhow!("tessellation of step {}: {e}", s.step))
 }
 
+/// LFFS and local packing fraction of every flowing grain (0..n_free), from one radical
+/// tessellation (NaN for empty cells).
+pub fn cell_values(s: &Snapshot) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
+    let n = s.n_free;
+    if n == 0 {
+        return Ok((vec![], vec![]));
+    }
+    let t = tessellation(s, &Filters::default())?;
+    Ok(t.cells[..n]
+        .iter()
+        .map(|c| {
+            if c.empty {
+                (f64::NAN, f64::NAN)
+            } else {
+                (c.lffs, c.packing_fraction)
+            }
+        })
+        .unzip())
+}
+
 /// All per-grain fields of a snapshot.
 pub fn grain_fields(s: &Snapshot, opts: &FieldOptions) -> anyhow::Result<GrainFields> {
     let n = s.n_free;

@@ -21,6 +21,7 @@ pub mod claims;
 pub mod dump;
 pub mod gradient;
 pub mod grain;
+pub mod inputs;
 pub mod network;
 pub mod plot;
 pub mod profile;

@@ -577,14 +577,14 @@ fn run_folder_round_trip_through_cmd_analyze() {
         crate::io::checkpoint::save(&run.join(format!("snap.{k:06}.bin")), s).unwrap();
     }
     let out = dir.path().join("out");
-    super::cmd_analyze(&[run], &out).unwrap();
+    crate::cmd::analyze::run(&[run], &out).unwrap();
     assert!(out.join("report.md").exists());
     // A dump of the same state is read too.
     let s = &spun_run(true)[2];
     let dump = dir.path().join("d.txt");
     std::fs::write(&dump, crate::io::dump_text(s)).unwrap();
     let out2 = dir.path().join("out2");
-    super::cmd_analyze(&[dump], &out2).unwrap();
+    crate::cmd::analyze::run(&[dump], &out2).unwrap();
     assert!(is_png(&out2.join("profiles.png")));
 }
 

@@ -44,7 +44,7 @@ pub struct GuiArgs {
     #[arg(long)]
     pub steps_per_frame: Option<u32>,
     /// Field the view colours by at start (lffs, spin, ke, elastic, vy, phi, species).
-    #[arg(long, value_parser = crate::render_cmd::parse_color_by)]
+    #[arg(long, value_parser = crate::render::view::parse_color_by)]
     pub color_by: Option<ColorBy>,
     /// At most this many new pictures a second of the view while running (default 30).
     #[arg(long)]

@@ -685,7 +685,7 @@ impl Sim {
         }
         let s = state.snapshot();
         let Ok(Ok((v, packing))) =
-            std::panic::catch_unwind(AssertUnwindSafe(|| crate::render::view::cell_values(&s)))
+            std::panic::catch_unwind(AssertUnwindSafe(|| crate::analysis::grain::cell_values(&s)))
         else {
             return;
         };

@@ -7,6 +7,7 @@ pub mod material;
 pub mod neighbor;
 pub mod packing;
 pub mod stability;
+pub mod validation;
 pub mod walls;
 pub mod world;
 

@@ -62,6 +62,19 @@ impl fmt::Display for DumpError {
 
 impl std::error::Error for DumpError {}
 
+/// Whether the file is a LAMMPS text dump (starts with `ITEM:`).
+pub fn is_dump(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 64];
+    let Ok(mut f) = std::fs::File::open(path) else {
+        return false;
+    };
+    let n = f.read(&mut head).unwrap_or(0);
+    String::from_utf8_lossy(&head[..n])
+        .trim_start()
+        .starts_with("ITEM:")
+}
+
 /// Read all frames of a text dump file.
 pub fn read_dump(path: impl AsRef<Path>) -> Result<Vec<DumpFrame>, DumpError> {
     let path = path.as_ref();

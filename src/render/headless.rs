@@ -5,6 +5,7 @@ use std::sync::mpsc;
 
 use super::colorbar::draw_colorbar;
 use super::scene::{SceneRenderers, SceneStats};
+use super::view::{ViewData, ViewOptions};
 use super::{Frame, RenderError};
 
 const FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -279,6 +280,24 @@ impl Renderer {
     ) -> Result<(), RenderError> {
         let img = self.render_rgba(frame, width, height)?;
         save_png_atomic(&img, path.as_ref())
+    }
+
+    /// Draws `view` (built under `opts`) from its default camera at `size` and writes it as a
+    /// PNG atomically; returns the wall time of the drawing and readback alone (PNG encoding
+    /// excluded).
+    pub fn save_view_png(
+        &mut self,
+        view: &ViewData,
+        opts: &ViewOptions,
+        size: (u32, u32),
+        path: &Path,
+    ) -> Result<f64, RenderError> {
+        let frame = view.frame(opts, view.default_camera());
+        let t0 = std::time::Instant::now();
+        let img = self.render_rgba(&frame, size.0, size.1)?;
+        let dt = t0.elapsed().as_secs_f64();
+        save_png_atomic(&img, path)?;
+        Ok(dt)
     }
 }
 

@@ -1,11 +1,14 @@
 //! From a [`Snapshot`] to what the renderer draws: per-grain colour values, force-network links,
 //! colour range and colour-bar label. Used by `fivefold render` and by the explorer.
 //!
-//! Only what the chosen field needs is computed: the radical tessellation only for LFFS and
-//! φ_local, the contact network only when links are shown.
+//! Only what the chosen field needs is computed: the radical tessellation (through
+//! [`crate::analysis::grain::cell_values`]) only for LFFS and φ_local, the contact network only
+//! when links are shown.
 
 use super::{Camera, ColorBarLabel, ColorMap, Frame, Link, Slab, Sphere};
-use crate::analysis::grain::{Slab as FlowSlab, grain_elastic_energy, kinetic_fluctuation};
+use crate::analysis::grain::{
+    Slab as FlowSlab, cell_values, grain_elastic_energy, kinetic_fluctuation,
+};
 use crate::snapshot::Snapshot;
 use glam::{DVec3, Vec3};
 
@@ -192,26 +195,6 @@ impl ViewData {
     pub fn default_camera(&self) -> Camera {
         Camera::default_for_box(self.box_lo, self.box_hi)
     }
-}
-
-/// LFFS and local packing fraction of every flowing grain (0..n_free), from one radical
-/// tessellation (NaN for empty cells).
-pub fn cell_values(s: &Snapshot) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
-    let n = s.n_free;
-    if n == 0 {
-        return Ok((vec![], vec![]));
-    }
-    let t = crate::analysis::grain::tessellation(s, &crate::tess::Filters::default())?;
-    Ok(t.cells[..n]
-        .iter()
-        .map(|c| {
-            if c.empty {
-                (f64::NAN, f64::NAN)
-            } else {
-                (c.lffs, c.packing_fraction)
-            }
-        })
-        .unzip())
 }
 
 /// Values of `field` for every flowing grain (0..n_free).
@@ -446,6 +429,14 @@ pub fn pick(s: &Snapshot, opts: &ViewOptions, origin: Vec3, dir: Vec3) -> Option
         }
     }
     best.map(|(_, i)| i)
+}
+
+/// Parses a `--color-by` key (see [`ColorBy::key`]), naming the known ones when it is not one.
+pub fn parse_color_by(s: &str) -> Result<ColorBy, String> {
+    ColorBy::from_key(s).ok_or_else(|| {
+        let keys: Vec<&str> = ColorBy::ALL.iter().map(|c| c.key()).collect();
+        format!("unknown field `{s}`; one of: {}", keys.join(", "))
+    })
 }
 
 /// Parses `axis:center:thickness`, e.g. `x:0.05:0.02` (axis x, y, z or 0, 1, 2; lengths in m).

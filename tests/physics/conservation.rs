@@ -41,7 +41,7 @@ fn gas(n: usize, material: Material, fraction_of_tr: f64, seed: u64) -> World {
 }
 
 fn total_energy(w: &World) -> f64 {
-    w.kinetic_energy() + fivefold::convergence::contact_energy(w)
+    w.kinetic_energy() + fivefold::dem::validation::contact_energy(w)
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! The accuracy–cost table: errors fall as dt falls, at second order.
 
-use fivefold::convergence::convergence_table;
+use fivefold::dem::validation::convergence_table;
 
 #[test]
 fn errors_fall_with_dt_at_second_order() {

@@ -53,7 +53,7 @@ fn collide(c: &Case, dt_scale: f64) -> Result<f64, BlowUp> {
         w.step()?;
     }
     // After the collision: energy out over energy in.
-    Ok((w.kinetic_energy() + fivefold::convergence::contact_energy(&w)) / e0)
+    Ok((w.kinetic_energy() + fivefold::dem::validation::contact_energy(&w)) / e0)
 }
 
 #[test]

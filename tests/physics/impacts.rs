@@ -1,8 +1,8 @@
 //! Chung & Ooi (2011) tests 1–4 and 7 against Hertz theory and rigid-body limits (SPEC §4).
 
-use fivefold::convergence::{Impact, test1, test2, test3};
 use fivefold::dem::material::rayleigh_time;
 use fivefold::dem::stability::{DEFAULT_RAYLEIGH_FRACTION, STEPS_PER_CONTACT};
+use fivefold::dem::validation::{Impact, test1, test2, test3};
 
 /// The share of T_R the automatic step policy gives for this impact.
 fn default_fraction(imp: &Impact) -> f64 {
@@ -139,7 +139,7 @@ fn oblique(
     spin: f64,
     on_plane: bool,
     mu: f64,
-) -> (Impact, fivefold::convergence::ImpactResult) {
+) -> (Impact, fivefold::dem::validation::ImpactResult) {
     let mut imp = test3(0.9, if on_plane { 1.0 } else { 2.0 }, 0.05);
     imp.material.friction = mu;
     imp.tangential = v_t;

@@ -219,8 +219,8 @@ fn run_for_runs_its_steps_pauses_and_reports_them() {
 
 #[test]
 fn shared_tessellation_values_follow_grain_ids() {
+    use fivefold::analysis::grain::cell_values;
     use fivefold::app::sim_thread::GrainCells;
-    use fivefold::render::view::cell_values;
     let sim = paused_sim();
     let f = sim.wait_for(T, |_| true).unwrap();
     let s = (*f.snapshot).clone();
@@ -310,7 +310,7 @@ fn running_view_keeps_to_the_cpu_budget() {
 #[test]
 fn window_cpu_flag_takes_a_share_and_names_bad_ones() {
     use clap::Parser;
-    use fivefold::cli::{Cli, Command};
+    use fivefold::cmd::{Cli, Command};
     let share = |args: &[&str]| match Cli::try_parse_from(args) {
         Ok(Cli {
             command: Some(Command::Gui(g)),

@@ -1,13 +1,11 @@
 //! Analytic impact benchmarks (Chung & Ooi 2011, Hertz theory) and the accuracy–cost table.
 
-use crate::dem::material::{
+use super::material::{
     effective_youngs, harmonic, hertz_max_force, hertz_max_overlap, rayleigh_time, sphere_mass,
 };
-use crate::dem::walls::PlaneWall;
-use crate::dem::{Domain, Material, World};
-use anyhow::Result;
+use super::walls::PlaneWall;
+use super::{Domain, Material, World};
 use glam::DVec3;
-use std::path::Path;
 use std::time::Instant;
 
 /// A binary impact: two equal spheres head-on, or one sphere on a rigid plane.
@@ -191,7 +189,7 @@ impl Impact {
 
 /// Elastic energy stored in the current contacts (through the one contact law).
 pub fn contact_energy(w: &World) -> f64 {
-    use crate::dem::contact::{normal_elastic_energy, pair_params, tangential_elastic_energy};
+    use super::contact::{normal_elastic_energy, pair_params, tangential_elastic_energy};
     let mut e = 0.0;
     for (k, p) in w.nlist.pairs.iter().enumerate() {
         let (i, j) = (p.i as usize, p.j as usize);
@@ -306,6 +304,8 @@ pub struct ConvergenceRow {
     pub steps: u64,
 }
 
+/// Every test at every step share of [`FRACTIONS`], against theory, with its best-of-three
+/// wall time.
 pub fn convergence_table() -> Vec<ConvergenceRow> {
     let mut rows = vec![];
     for f in FRACTIONS {
@@ -348,62 +348,4 @@ pub fn convergence_table() -> Vec<ConvergenceRow> {
         }
     }
     rows
-}
-
-pub fn cmd_convergence(out: &Path) -> Result<()> {
-    let rows = convergence_table();
-    let csv = crate::io::Csv::new(&[
-        "test",
-        "dt_over_TR",
-        "dt",
-        "err_overlap",
-        "err_force",
-        "err_contact_time",
-        "err_restitution",
-        "steps",
-        "wall_s",
-    ]);
-    println!(
-        "{:<11} {:>7} {:>10} {:>11} {:>11} {:>11} {:>11} {:>7} {:>10}",
-        "test",
-        "dt/T_R",
-        "dt [s]",
-        "δ_max err",
-        "F_max err",
-        "t_c err",
-        "e err",
-        "steps",
-        "wall [s]"
-    );
-    let mut text = String::new();
-    for r in &rows {
-        println!(
-            "{:<11} {:>7.3} {:>10.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>7} {:>10.3e}",
-            r.test,
-            r.fraction,
-            r.dt,
-            r.err_overlap,
-            r.err_force,
-            r.err_time,
-            r.err_restitution,
-            r.steps,
-            r.wall_seconds
-        );
-        text += &format!(
-            "{},{},{},{},{},{},{},{},{}\n",
-            r.test,
-            r.fraction,
-            r.dt,
-            r.err_overlap,
-            r.err_force,
-            r.err_time,
-            r.err_restitution,
-            r.steps,
-            r.wall_seconds
-        );
-    }
-    let full = csv.text().to_string() + &text;
-    crate::io::atomic_write(&out.join("convergence.csv"), full.as_bytes())?;
-    println!("wrote {}", out.join("convergence.csv").display());
-    Ok(())
 }

@@ -1,6 +1,6 @@
 //! `fivefold render`: PNG frames of a simulated scene or of a LAMMPS dump.
 
-use crate::render::view::{ColorBy, ViewOptions, build_view, parse_slab};
+use crate::render::view::{ColorBy, ViewOptions, build_view, parse_color_by, parse_slab};
 use crate::render::{ColorMap, Renderer};
 use crate::run::RunState;
 use crate::scene::{DEFAULT_SCENE, Scene};
@@ -61,13 +61,6 @@ fn check_scale(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-pub fn parse_color_by(s: &str) -> Result<ColorBy, String> {
-    ColorBy::from_key(s).ok_or_else(|| {
-        let keys: Vec<&str> = ColorBy::ALL.iter().map(|c| c.key()).collect();
-        format!("unknown field `{s}`; one of: {}", keys.join(", "))
-    })
-}
-
 fn parse_colormap(s: &str) -> Result<ColorMap, String> {
     ColorMap::from_name(s).ok_or_else(|| {
         let keys: Vec<&str> = ColorMap::ALL.iter().map(|c| c.name()).collect();
@@ -123,9 +116,9 @@ impl RenderArgs {
     }
 }
 
-/// Renders one snapshot to `path`; returns the render wall time in seconds (GPU + readback +
-/// PNG encoding excluded: only `render_rgba`).
-pub fn render_snapshot(
+/// Renders one snapshot to `path` (printing the view's warning, if any); returns the render
+/// wall time in seconds (GPU + readback; PNG encoding excluded).
+pub(crate) fn write_frame(
     renderer: &mut Renderer,
     s: &Snapshot,
     opts: &ViewOptions,
@@ -136,12 +129,7 @@ pub fn render_snapshot(
     if let Some(w) = &view.warning {
         eprintln!("warning: step {}: {w}", s.step);
     }
-    let frame = view.frame(opts, view.default_camera());
-    let t0 = std::time::Instant::now();
-    let img = renderer.render_rgba(&frame, size.0, size.1)?;
-    let dt = t0.elapsed().as_secs_f64();
-    crate::render::save_png_atomic(&img, path)?;
-    Ok(dt)
+    Ok(renderer.save_view_png(&view, opts, size, path)?)
 }
 
 fn bar(len: u64, quiet: bool, what: &str) -> Option<indicatif::ProgressBar> {
@@ -159,92 +147,19 @@ fn bar(len: u64, quiet: bool, what: &str) -> Option<indicatif::ProgressBar> {
     Some(b)
 }
 
-/// Whether the file is a LAMMPS text dump (starts with `ITEM:`).
-pub fn is_dump(path: &Path) -> bool {
-    use std::io::Read;
-    let mut head = [0u8; 64];
-    let Ok(mut f) = std::fs::File::open(path) else {
-        return false;
-    };
-    let n = f.read(&mut head).unwrap_or(0);
-    String::from_utf8_lossy(&head[..n])
-        .trim_start()
-        .starts_with("ITEM:")
-}
-
-pub fn cmd_render(a: &RenderArgs) -> Result<()> {
+/// `fivefold render`: frames of a dump or of a simulated scene, and their render times.
+pub fn run(a: &RenderArgs) -> Result<()> {
     check_scale(a)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
-    let opts = a.view_options();
     let mut renderer = Renderer::new_headless()?;
     eprintln!("renderer: {}", renderer.adapter_info());
-    let mut times = Vec::new();
     let path = PathBuf::from(&a.input);
-    if a.input != "default" && is_dump(&path) {
-        let frames = crate::io::dump::read_dump(&path)?;
-        if frames.is_empty() {
-            bail!("{}: no frames", path.display());
-        }
-        let material = Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?.material();
-        let b = bar(frames.len() as u64, a.quiet, "frames");
-        for (k, f) in frames.iter().enumerate() {
-            let s = crate::analysis::snapshot_from_dump(f, &material);
-            let out = a.out.join(format!("frame_{k:05}_step_{:010}.png", s.step));
-            times.push(render_snapshot(&mut renderer, &s, &opts, a.size, &out)?);
-            if let Some(b) = &b {
-                b.inc(1);
-            }
-        }
-        if let Some(b) = b {
-            b.finish();
-        }
+    let times = if a.input != "default" && crate::io::dump::is_dump(&path) {
+        render_dump(a, &path, &mut renderer)?
     } else {
-        if a.every == 0 {
-            bail!("--every must be at least 1");
-        }
-        let (scene, file, text) = if a.input == "default" {
-            (
-                Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?,
-                "default.toml (embedded)".to_string(),
-                DEFAULT_SCENE.to_string(),
-            )
-        } else {
-            let text = std::fs::read_to_string(&path)
-                .with_context(|| format!("{}: cannot read", path.display()))?;
-            (Scene::parse(&text, &a.input)?, a.input.clone(), text)
-        };
-        let (mut state, _) = crate::run::start(&scene, &file, &text)?;
-        let b = bar(a.steps, a.quiet, "steps");
-        let mut write = |state: &RunState, times: &mut Vec<f64>| -> Result<()> {
-            let s = state.snapshot();
-            let out = a.out.join(format!("frame_{:010}.png", s.step));
-            times.push(render_snapshot(&mut renderer, &s, &opts, a.size, &out)?);
-            Ok(())
-        };
-        write(&state, &mut times)?;
-        for k in 1..=a.steps {
-            let going = state
-                .advance()
-                .with_context(|| format!("step {}", state.world.step))?;
-            if let Some(b) = &b {
-                b.set_position(k);
-                if k % 100 == 0 {
-                    let r = state.row();
-                    b.set_message(format!("P_w {:.3e} Pa  γ {:.3}", r.p_wall, r.strain));
-                }
-            }
-            if k % a.every == 0 || !going {
-                write(&state, &mut times)?;
-            }
-            if !going {
-                break;
-            }
-        }
-        if let Some(b) = b {
-            b.finish();
-        }
-    }
+        render_scene(a, &path, &mut renderer)?
+    };
     if !times.is_empty() {
         let mean = times.iter().sum::<f64>() / times.len() as f64;
         eprintln!(
@@ -258,4 +173,80 @@ pub fn cmd_render(a: &RenderArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Every frame of the dump at `path` (seed material); returns the render times.
+fn render_dump(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<Vec<f64>> {
+    let opts = a.view_options();
+    let mut times = Vec::new();
+    let frames = crate::io::dump::read_dump(path)?;
+    if frames.is_empty() {
+        bail!("{}: no frames", path.display());
+    }
+    let material = Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?.material();
+    let b = bar(frames.len() as u64, a.quiet, "frames");
+    for (k, f) in frames.iter().enumerate() {
+        let s = crate::analysis::snapshot_from_dump(f, &material);
+        let out = a.out.join(format!("frame_{k:05}_step_{:010}.png", s.step));
+        times.push(write_frame(renderer, &s, &opts, a.size, &out)?);
+        if let Some(b) = &b {
+            b.inc(1);
+        }
+    }
+    if let Some(b) = b {
+        b.finish();
+    }
+    Ok(times)
+}
+
+/// The scene at `path` (or the default) simulated for `--steps`, a frame every `--every`
+/// steps and at the start and end; returns the render times.
+fn render_scene(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<Vec<f64>> {
+    let opts = a.view_options();
+    let mut times = Vec::new();
+    if a.every == 0 {
+        bail!("--every must be at least 1");
+    }
+    let (scene, file, text) = if a.input == "default" {
+        (
+            Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?,
+            "default.toml (embedded)".to_string(),
+            DEFAULT_SCENE.to_string(),
+        )
+    } else {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        (Scene::parse(&text, &a.input)?, a.input.clone(), text)
+    };
+    let (mut state, _) = crate::run::start(&scene, &file, &text)?;
+    let b = bar(a.steps, a.quiet, "steps");
+    let mut write = |state: &RunState, times: &mut Vec<f64>| -> Result<()> {
+        let s = state.snapshot();
+        let out = a.out.join(format!("frame_{:010}.png", s.step));
+        times.push(write_frame(renderer, &s, &opts, a.size, &out)?);
+        Ok(())
+    };
+    write(&state, &mut times)?;
+    for k in 1..=a.steps {
+        let going = state
+            .advance()
+            .with_context(|| format!("step {}", state.world.step))?;
+        if let Some(b) = &b {
+            b.set_position(k);
+            if k % 100 == 0 {
+                let r = state.row();
+                b.set_message(format!("P_w {:.3e} Pa  γ {:.3}", r.p_wall, r.strain));
+            }
+        }
+        if k % a.every == 0 || !going {
+            write(&state, &mut times)?;
+        }
+        if !going {
+            break;
+        }
+    }
+    if let Some(b) = b {
+        b.finish();
+    }
+    Ok(times)
 }

@@ -1,4 +1,5 @@
-//! Benchmarks that print figures (speed targets are checked here, never by timed tests).
+//! `fivefold bench`: benchmarks that print figures (speed targets are checked here, never by
+//! timed tests).
 
 use crate::dem::material::sphere_volume;
 use crate::dem::packing::{bidisperse_radii, random_sequential};
@@ -6,29 +7,41 @@ use crate::dem::{Domain, Material, World};
 use anyhow::{Context, Result, bail};
 use glam::DVec3;
 use rand::{Rng, SeedableRng};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-pub fn cmd_bench(which: &str, steps: u64, grains: usize, checkpoint: Option<&Path>) -> Result<()> {
-    match which {
-        "engine" => engine(steps, grains),
-        "shear" => shear(
-            steps,
-            checkpoint.unwrap_or(Path::new("out/paper/checkpoint.bin")),
-        ),
-        "tess" => tess_bench(grains),
-        #[cfg(feature = "render")]
-        "render" => render_bench(steps),
-        other => bail!("unknown benchmark `{other}` (known: engine, shear, tess, render)"),
-    }
+#[derive(clap::Args, Debug)]
+pub struct BenchArgs {
+    /// Which benchmark: `engine` (periodic box), `shear` (paper-size sheared cell), `tess`
+    /// (tessellation), `render` (the explorer's pictures; `--steps` into the default scene).
+    #[arg(default_value = "engine")]
+    pub which: String,
+    /// Steps to time per thread count.
+    #[arg(long, default_value_t = 400)]
+    pub steps: u64,
+    /// Number of grains.
+    #[arg(long, default_value_t = 18_000)]
+    pub grains: usize,
+    /// Checkpoint of a sheared run (the `shear` benchmark); default out/paper/checkpoint.bin.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
 }
 
-/// Peak resident memory of this process, from /proc (Linux), in MiB.
-pub fn peak_memory_mib() -> Option<f64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kb / 1024.0)
+/// `fivefold bench WHICH`.
+pub fn run(a: &BenchArgs) -> Result<()> {
+    match a.which.as_str() {
+        "engine" => engine(a.steps, a.grains),
+        "shear" => shear(
+            a.steps,
+            a.checkpoint
+                .as_deref()
+                .unwrap_or(Path::new("out/paper/checkpoint.bin")),
+        ),
+        "tess" => tess_bench(a.grains),
+        #[cfg(feature = "render")]
+        "render" => render_bench(a.steps),
+        other => bail!("unknown benchmark `{other}` (known: engine, shear, tess, render)"),
+    }
 }
 
 /// Times `steps` steps of clones of `world` on 1 and 2 threads; prints particle-steps/s.
@@ -102,7 +115,7 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
         "{label}: speed-up 1 → 2 threads ×{:.2}; final states bitwise identical: {same}",
         finals[1].0 / finals[0].0
     );
-    if let Some(m) = peak_memory_mib() {
+    if let Some(m) = crate::cputime::peak_memory_mib() {
         println!("{label}: peak resident memory {m:.0} MiB");
     }
     Ok(())

@@ -1,67 +1,10 @@
-//! Command-line interface: one function per subcommand.
+//! `fivefold run`: a scene headless, with its checkpoint, time series, summary and optional
+//! Rerun recording and PNG frames.
 
 use crate::run::{self, OutputPlan, RunState};
 use crate::scene::{DEFAULT_SCENE, Scene};
 use anyhow::{Context, Result, bail};
-use clap::{Parser, Subcommand};
 use std::path::PathBuf;
-
-#[derive(Parser, Debug)]
-#[command(
-    name = "fivefold",
-    version,
-    about = "Plane shear of frictional spheres: DEM, radical tessellation, analysis, rendering"
-)]
-pub struct Cli {
-    #[command(subcommand)]
-    pub command: Option<Command>,
-}
-
-#[derive(Subcommand, Debug)]
-pub enum Command {
-    /// Run a scene headless (the embedded default when no file is given).
-    Run(RunArgs),
-    /// Error of the analytic benchmarks against theory for several time steps, with wall time.
-    Convergence {
-        /// Output folder for convergence.csv.
-        #[arg(long, default_value = "out/convergence")]
-        out: PathBuf,
-    },
-    /// Engine benchmark: particle-steps per second with 1 and 2 threads.
-    Bench(BenchArgs),
-    /// PNG frames of a simulated scene (or `default`) or of a LAMMPS dump.
-    #[cfg(feature = "render")]
-    Render(crate::render_cmd::RenderArgs),
-    /// Open the interactive explorer (the default without a subcommand).
-    #[cfg(feature = "gui")]
-    Gui(crate::app::GuiArgs),
-    /// Radical tessellation of a LAMMPS/LIGGGHTS text dump: per-grain CSV and a summary.
-    Tessellate(TessellateArgs),
-    /// The seed's analysis of run folders (snap.*.bin + timeseries.csv) or dumps: CSV, PNG, report.md.
-    Analyze {
-        /// Run folders or dump files.
-        #[arg(required = true)]
-        inputs: Vec<PathBuf>,
-        /// Output folder.
-        #[arg(long, default_value = "out/analysis")]
-        out: PathBuf,
-    },
-}
-
-#[derive(clap::Args, Debug)]
-pub struct TessellateArgs {
-    /// LAMMPS/LIGGGHTS text dump (ITEM: BOX BOUNDS with pp/ff flags; ATOMS with id x y z radius).
-    pub dump: PathBuf,
-    /// Output folder.
-    #[arg(long, default_value = "out/tessellate")]
-    pub out: PathBuf,
-    /// Drop faces below this share of the cell's face area.
-    #[arg(long, default_value_t = 0.01)]
-    pub min_face_area: f64,
-    /// Merge edges shorter than this share of the cell's mean edge length.
-    #[arg(long, default_value_t = 0.05)]
-    pub min_edge_length: f64,
-}
 
 #[derive(clap::Args, Debug, Default)]
 pub struct RunArgs {
@@ -106,58 +49,6 @@ pub struct RunArgs {
     pub frames_every: Option<u64>,
 }
 
-#[derive(clap::Args, Debug)]
-pub struct BenchArgs {
-    /// Which benchmark: `engine` (periodic box), `shear` (paper-size sheared cell), `tess`
-    /// (tessellation), `render` (the explorer's pictures; `--steps` into the default scene).
-    #[arg(default_value = "engine")]
-    pub which: String,
-    /// Steps to time per thread count.
-    #[arg(long, default_value_t = 400)]
-    pub steps: u64,
-    /// Number of grains.
-    #[arg(long, default_value_t = 18_000)]
-    pub grains: usize,
-    /// Checkpoint of a sheared run (the `shear` benchmark); default out/paper/checkpoint.bin.
-    #[arg(long)]
-    pub checkpoint: Option<PathBuf>,
-}
-
-pub fn main_with(cli: Cli) -> Result<()> {
-    match cli.command {
-        None => no_subcommand(),
-        #[cfg(feature = "render")]
-        Some(Command::Render(a)) => crate::render_cmd::cmd_render(&a),
-        #[cfg(feature = "gui")]
-        Some(Command::Gui(a)) => crate::app::run_gui(a),
-        Some(Command::Run(a)) => cmd_run(a),
-        Some(Command::Convergence { out }) => crate::convergence::cmd_convergence(&out),
-        Some(Command::Tessellate(a)) => cmd_tessellate(&a),
-        Some(Command::Analyze { inputs, out }) => crate::analysis::cmd_analyze(&inputs, &out),
-        Some(Command::Bench(a)) => {
-            crate::bench::cmd_bench(&a.which, a.steps, a.grains, a.checkpoint.as_deref())
-        }
-    }
-}
-
-/// `fivefold` alone: the explorer on the default scene when there is a display; otherwise one
-/// line saying so and the default scene headless, with a few PNG frames.
-fn no_subcommand() -> Result<()> {
-    #[cfg(feature = "gui")]
-    {
-        match crate::app::run_gui(crate::app::GuiArgs::default()) {
-            Ok(()) => return Ok(()),
-            Err(e) => eprintln!("no window ({e:#}); running the default scene headless instead"),
-        }
-    }
-    let a = RunArgs {
-        #[cfg(feature = "render")]
-        frames_every: Some(5000),
-        ..RunArgs::default()
-    };
-    cmd_run(a)
-}
-
 fn load_scene(path: Option<&PathBuf>) -> Result<(Scene, String, String)> {
     match path {
         Some(p) => {
@@ -175,7 +66,8 @@ fn load_scene(path: Option<&PathBuf>) -> Result<(Scene, String, String)> {
     }
 }
 
-pub fn cmd_run(a: RunArgs) -> Result<()> {
+/// Runs the scene of `a` to its end (or `--steps`) and writes `summary.txt`.
+pub fn run(a: RunArgs) -> Result<()> {
     let (scene, file, text) = load_scene(a.scene.as_ref())?;
     let dir = a
         .out
@@ -256,107 +148,6 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
     }
     crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
     eprint!("{summary}");
-    Ok(())
-}
-
-/// `fivefold tessellate DUMP`: one per-grain CSV and one summary line per frame.
-pub fn cmd_tessellate(a: &TessellateArgs) -> Result<()> {
-    use crate::tess::{Filters, TessInput, summarize, tessellate, write_cells_csv};
-    for (name, v) in [
-        ("--min-face-area", a.min_face_area),
-        ("--min-edge-length", a.min_edge_length),
-    ] {
-        if !(0.0..1.0).contains(&v) {
-            bail!("{name}: must lie in [0, 1), got {v}");
-        }
-    }
-    let frames = crate::io::dump::read_dump(&a.dump)?;
-    if frames.is_empty() {
-        bail!("{}: no frames", a.dump.display());
-    }
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("{}: cannot create", a.out.display()))?;
-    let filters = Filters {
-        min_face_area_fraction: a.min_face_area,
-        min_edge_length_fraction: a.min_edge_length,
-    };
-    let mut summary = crate::io::Csv::new(&[
-        "timestep",
-        "grains",
-        "empty_cells",
-        "touching_boundary",
-        "mean_faces",
-        "mean_edges_per_face",
-        "mean_lffs",
-        "sd_lffs",
-        "mean_phi_local",
-        "n3",
-        "n4",
-        "n5",
-        "n6",
-        "n7",
-        "n8",
-        "wall_s",
-    ]);
-    let bar = indicatif::ProgressBar::new(frames.len() as u64);
-    for f in &frames {
-        let t0 = std::time::Instant::now();
-        let input = TessInput {
-            positions: &f.positions,
-            radii: &f.radii,
-            lo: f.lo,
-            hi: f.hi,
-            periodic: f.periodic,
-        };
-        let t = tessellate(&input, &filters)
-            .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
-        let wall = t0.elapsed().as_secs_f64();
-        // fivefold's own dumps mark plate spheres as types 2 and 3: statistics cover grains.
-        let has_plates = f.types.iter().any(|&k| k == 2 || k == 3);
-        let s = summarize(&t, |i| !has_plates || f.types[i] == 1);
-        let path = a.out.join(format!("cells.{}.csv", f.timestep));
-        write_cells_csv(&path, &f.ids, &t)
-            .with_context(|| format!("{}: cannot write", path.display()))?;
-        let fr = s.face_order_fraction;
-        summary.row(&[
-            f.timestep as f64,
-            s.cells as f64,
-            s.empty as f64,
-            s.touching_boundary as f64,
-            s.mean_faces,
-            s.mean_edges_per_face,
-            s.mean_lffs,
-            s.sd_lffs,
-            s.mean_phi_local,
-            fr[0],
-            fr[1],
-            fr[2],
-            fr[3],
-            fr[4],
-            fr[5],
-            wall,
-        ]);
-        bar.suspend(|| println!(
-            "timestep {}: {} cells ({} empty, {} at a wall) in {:.1} ms; mean faces {:.3}, LFFS {:.3} ± {:.3}, φ_local {:.3}",
-            f.timestep,
-            s.cells,
-            s.empty,
-            s.touching_boundary,
-            wall * 1e3,
-            s.mean_faces,
-            s.mean_lffs,
-            s.sd_lffs,
-            s.mean_phi_local
-        ));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    let path = a.out.join("summary.csv");
-    summary.write(&path)?;
-    println!(
-        "wrote {} and per-grain cells.<timestep>.csv",
-        path.display()
-    );
     Ok(())
 }
 
@@ -458,7 +249,7 @@ fn drive_with_frames(
         if let Some(r) = renderer.as_mut() {
             let s = state.snapshot();
             let path = frames.join(format!("frame_{:010}.png", s.step));
-            if let Err(e) = crate::render_cmd::render_snapshot(r, &s, &opts, (1280, 720), &path) {
+            if let Err(e) = super::render::write_frame(r, &s, &opts, (1280, 720), &path) {
                 eprintln!("frame at step {}: {e:#}", s.step);
             }
         }

@@ -1,0 +1,98 @@
+//! The command line: the clap [`Cli`], one file per subcommand, and the dispatch. Flags,
+//! progress bars and printing live here and nowhere below.
+
+pub mod analyze;
+pub mod bench;
+pub mod convergence;
+#[cfg(feature = "gui")]
+pub mod gui;
+#[cfg(feature = "render")]
+pub mod render;
+pub mod run;
+pub mod tessellate;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+pub use bench::BenchArgs;
+#[cfg(feature = "render")]
+pub use render::RenderArgs;
+pub use run::RunArgs;
+pub use tessellate::TessellateArgs;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "fivefold",
+    version,
+    about = "Plane shear of frictional spheres: DEM, radical tessellation, analysis, rendering"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Run a scene headless (the embedded default when no file is given).
+    Run(RunArgs),
+    /// Error of the analytic benchmarks against theory for several time steps, with wall time.
+    Convergence {
+        /// Output folder for convergence.csv.
+        #[arg(long, default_value = "out/convergence")]
+        out: PathBuf,
+    },
+    /// Engine benchmark: particle-steps per second with 1 and 2 threads.
+    Bench(BenchArgs),
+    /// PNG frames of a simulated scene (or `default`) or of a LAMMPS dump.
+    #[cfg(feature = "render")]
+    Render(RenderArgs),
+    /// Open the interactive explorer (the default without a subcommand).
+    #[cfg(feature = "gui")]
+    Gui(gui::GuiArgs),
+    /// Radical tessellation of a LAMMPS/LIGGGHTS text dump: per-grain CSV and a summary.
+    Tessellate(TessellateArgs),
+    /// The seed's analysis of run folders (snap.*.bin + timeseries.csv) or dumps: CSV, PNG, report.md.
+    Analyze {
+        /// Run folders or dump files.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// Output folder.
+        #[arg(long, default_value = "out/analysis")]
+        out: PathBuf,
+    },
+}
+
+/// Runs the parsed command line.
+pub fn main_with(cli: Cli) -> Result<()> {
+    match cli.command {
+        None => no_subcommand(),
+        #[cfg(feature = "render")]
+        Some(Command::Render(a)) => render::run(&a),
+        #[cfg(feature = "gui")]
+        Some(Command::Gui(a)) => gui::run(a),
+        Some(Command::Run(a)) => run::run(a),
+        Some(Command::Convergence { out }) => convergence::run(&out),
+        Some(Command::Tessellate(a)) => tessellate::run(&a),
+        Some(Command::Analyze { inputs, out }) => analyze::run(&inputs, &out),
+        Some(Command::Bench(a)) => bench::run(&a),
+    }
+}
+
+/// `fivefold` alone: the explorer on the default scene when there is a display; otherwise one
+/// line saying so and the default scene headless, with a few PNG frames.
+fn no_subcommand() -> Result<()> {
+    #[cfg(feature = "gui")]
+    {
+        match gui::run(gui::GuiArgs::default()) {
+            Ok(()) => return Ok(()),
+            Err(e) => eprintln!("no window ({e:#}); running the default scene headless instead"),
+        }
+    }
+    let a = RunArgs {
+        #[cfg(feature = "render")]
+        frames_every: Some(5000),
+        ..RunArgs::default()
+    };
+    run::run(a)
+}

@@ -1,0 +1,136 @@
+//! `fivefold tessellate`: radical tessellation of a LAMMPS/LIGGGHTS text dump.
+
+use crate::io::dump::DumpFrame;
+use crate::tess::{Filters, TessInput, summarize, tessellate, write_cells_csv};
+use anyhow::{Context, Result, bail};
+use std::path::PathBuf;
+
+#[derive(clap::Args, Debug)]
+pub struct TessellateArgs {
+    /// LAMMPS/LIGGGHTS text dump (ITEM: BOX BOUNDS with pp/ff flags; ATOMS with id x y z radius).
+    pub dump: PathBuf,
+    /// Output folder.
+    #[arg(long, default_value = "out/tessellate")]
+    pub out: PathBuf,
+    /// Drop faces below this share of the cell's face area.
+    #[arg(long, default_value_t = 0.01)]
+    pub min_face_area: f64,
+    /// Merge edges shorter than this share of the cell's mean edge length.
+    #[arg(long, default_value_t = 0.05)]
+    pub min_edge_length: f64,
+}
+
+/// Columns of `summary.csv`, one row per frame.
+const SUMMARY_COLUMNS: [&str; 16] = [
+    "timestep",
+    "grains",
+    "empty_cells",
+    "touching_boundary",
+    "mean_faces",
+    "mean_edges_per_face",
+    "mean_lffs",
+    "sd_lffs",
+    "mean_phi_local",
+    "n3",
+    "n4",
+    "n5",
+    "n6",
+    "n7",
+    "n8",
+    "wall_s",
+];
+
+/// `fivefold tessellate DUMP`: one per-grain CSV and one summary line per frame.
+pub fn run(a: &TessellateArgs) -> Result<()> {
+    for (name, v) in [
+        ("--min-face-area", a.min_face_area),
+        ("--min-edge-length", a.min_edge_length),
+    ] {
+        if !(0.0..1.0).contains(&v) {
+            bail!("{name}: must lie in [0, 1), got {v}");
+        }
+    }
+    let frames = crate::io::dump::read_dump(&a.dump)?;
+    if frames.is_empty() {
+        bail!("{}: no frames", a.dump.display());
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create", a.out.display()))?;
+    let filters = Filters {
+        min_face_area_fraction: a.min_face_area,
+        min_edge_length_fraction: a.min_edge_length,
+    };
+    let mut summary = crate::io::Csv::new(&SUMMARY_COLUMNS);
+    let bar = indicatif::ProgressBar::new(frames.len() as u64);
+    for f in &frames {
+        let line = tessellate_frame(a, f, &filters, &mut summary)?;
+        bar.suspend(|| println!("{line}"));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let path = a.out.join("summary.csv");
+    summary.write(&path)?;
+    println!(
+        "wrote {} and per-grain cells.<timestep>.csv",
+        path.display()
+    );
+    Ok(())
+}
+
+/// Tessellates one frame, writes its `cells.<timestep>.csv`, adds its row to `summary` and
+/// returns its summary line.
+fn tessellate_frame(
+    a: &TessellateArgs,
+    f: &DumpFrame,
+    filters: &Filters,
+    summary: &mut crate::io::Csv,
+) -> Result<String> {
+    let t0 = std::time::Instant::now();
+    let input = TessInput {
+        positions: &f.positions,
+        radii: &f.radii,
+        lo: f.lo,
+        hi: f.hi,
+        periodic: f.periodic,
+    };
+    let t = tessellate(&input, filters)
+        .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
+    let wall = t0.elapsed().as_secs_f64();
+    // fivefold's own dumps mark plate spheres as types 2 and 3: statistics cover grains.
+    let has_plates = f.types.iter().any(|&k| k == 2 || k == 3);
+    let s = summarize(&t, |i| !has_plates || f.types[i] == 1);
+    let path = a.out.join(format!("cells.{}.csv", f.timestep));
+    write_cells_csv(&path, &f.ids, &t)
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    let fr = s.face_order_fraction;
+    summary.row(&[
+        f.timestep as f64,
+        s.cells as f64,
+        s.empty as f64,
+        s.touching_boundary as f64,
+        s.mean_faces,
+        s.mean_edges_per_face,
+        s.mean_lffs,
+        s.sd_lffs,
+        s.mean_phi_local,
+        fr[0],
+        fr[1],
+        fr[2],
+        fr[3],
+        fr[4],
+        fr[5],
+        wall,
+    ]);
+    Ok(format!(
+        "timestep {}: {} cells ({} empty, {} at a wall) in {:.1} ms; mean faces {:.3}, LFFS {:.3} ± {:.3}, φ_local {:.3}",
+        f.timestep,
+        s.cells,
+        s.empty,
+        s.touching_boundary,
+        wall * 1e3,
+        s.mean_faces,
+        s.mean_lffs,
+        s.sd_lffs,
+        s.mean_phi_local
+    ))
+}
