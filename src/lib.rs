@@ -10,6 +10,7 @@ pub mod convergence;
 pub mod cputime;
 pub mod dem;
 pub mod io;
+pub mod observe;
 #[cfg(feature = "rerun")]
 pub mod record;
 #[cfg(feature = "render")]

@@ -1,68 +1,15 @@
 //! The run driver: stages (compaction, shear, free), time series, dumps, checkpoints, progress.
 
 use crate::dem::World;
-use crate::dem::material::sphere_volume;
 use crate::dem::stability::BlowUp;
 use crate::io::{Csv, atomic_write, checkpoint};
+pub use crate::observe::{
+    SeriesRow, StageKind, SteadyState, coordination, observe, series_header, steady_state,
+};
 use crate::scene::{Built, Scene, Stage};
 use crate::snapshot::Snapshot;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
-
-/// One row of the time series.
-#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
-pub struct SeriesRow {
-    pub step: u64,
-    pub time: f64,
-    /// 0 compaction, 1 shear, 2 free.
-    pub stage: u8,
-    pub strain: f64,
-    /// Normal stress on the top plate, Pa.
-    pub p_wall: f64,
-    /// Plate gap (centre plane to centre plane), m.
-    pub height: f64,
-    /// Shear stress on the top plate, Pa.
-    pub tau: f64,
-    pub mu_eff: f64,
-    pub kinetic: f64,
-    pub coordination: f64,
-    pub phi: f64,
-    pub plate_vz: f64,
-}
-
-pub const SERIES_HEADER: [&str; 12] = [
-    "step",
-    "time",
-    "stage",
-    "strain",
-    "p_wall",
-    "height",
-    "tau",
-    "mu_eff",
-    "kinetic_energy",
-    "coordination",
-    "phi",
-    "plate_vz",
-];
-
-impl SeriesRow {
-    fn values(&self) -> [f64; 12] {
-        [
-            self.step as f64,
-            self.time,
-            self.stage as f64,
-            self.strain,
-            self.p_wall,
-            self.height,
-            self.tau,
-            self.mu_eff,
-            self.kinetic,
-            self.coordination,
-            self.phi,
-            self.plate_vz,
-        ]
-    }
-}
 
 /// The whole state of a run: enough to continue bitwise-exactly from a checkpoint.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -178,57 +125,6 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     }
 }
 
-/// Macroscopic observables of the current state.
-pub fn observe(world: &World, servo_plate: Option<usize>) -> (f64, f64, f64, f64) {
-    // (p_wall, tau, height, phi)
-    let area = world.domain.area_normal_to(2);
-    match servo_plate {
-        Some(k) if world.plates.len() >= 2 => {
-            let top = &world.plates[k];
-            let bottom = &world.plates[1 - k];
-            let height = top.origin.z - bottom.origin.z;
-            let p = top.normal_stress(area);
-            // Grains drag the top plate back (−y) while it moves +y: τ = −F_y / A.
-            let tau = -top.force.y / area;
-            let solid: f64 = world.radius[..world.n_free]
-                .iter()
-                .map(|&r| sphere_volume(r))
-                .sum();
-            (p, tau, height, solid / (area * height))
-        }
-        _ => {
-            let l = world.domain.length();
-            let solid: f64 = world.radius[..world.n_free]
-                .iter()
-                .map(|&r| sphere_volume(r))
-                .sum();
-            (0.0, 0.0, l.z, solid / (l.x * l.y * l.z))
-        }
-    }
-}
-
-/// Mean contacts per grain (plate spheres count as partners).
-pub fn coordination(world: &World) -> f64 {
-    let n = world.n_free;
-    if n == 0 {
-        return 0.0;
-    }
-    let mut ends = 0usize;
-    for p in &world.nlist.pairs {
-        let (i, j) = (p.i as usize, p.j as usize);
-        let reach = world.radius[i] + world.radius[j];
-        if world
-            .domain
-            .delta(world.pos[i], world.pos[j])
-            .length_squared()
-            < reach * reach
-        {
-            ends += usize::from(i < n) + usize::from(j < n);
-        }
-    }
-    ends as f64 / n as f64
-}
-
 impl RunState {
     pub fn new(built: Built, scene_file: &str, scene_text: &str) -> RunState {
         let mut s = RunState {
@@ -255,12 +151,43 @@ impl RunState {
         s
     }
 
-    pub fn current_stage_code(&self) -> u8 {
-        match self.stages.get(self.stage) {
-            Some(Stage::Compaction { .. }) => 0,
-            Some(Stage::Shear { .. }) => 1,
-            _ => 2,
+    /// The kind of the current stage; past the last stage, `Free` (the kind rows carry then).
+    pub fn stage_kind(&self) -> StageKind {
+        self.stages
+            .get(self.stage)
+            .map_or(StageKind::Free, Stage::kind)
+    }
+
+    /// The stage being run, `None` once the run is finished.
+    pub fn active_stage(&self) -> Option<StageKind> {
+        (!self.finished).then(|| self.stage_kind())
+    }
+
+    /// Sets the confining pressure P of every servo plate, at once.
+    pub fn set_pressure(&mut self, pressure: f64) {
+        for plate in self.world.plates.iter_mut() {
+            if let Some(s) = plate.servo.as_mut() {
+                s.pressure = pressure;
+            }
         }
+    }
+
+    /// Sets the shear velocity of every shear stage, and of the plate when shearing now.
+    pub fn set_shear_velocity(&mut self, velocity: f64) {
+        let in_shear = matches!(self.stages.get(self.stage), Some(Stage::Shear { .. }));
+        for stage in self.stages.iter_mut() {
+            if let Stage::Shear { velocity: v, .. } = stage {
+                *v = velocity;
+            }
+        }
+        if in_shear && let Some(k) = self.servo_plate {
+            self.world.plates[k].velocity.y = velocity;
+        }
+    }
+
+    /// Ends the run where it stands (its state is kept for inspection but not run on).
+    pub fn halt(&mut self) {
+        self.finished = true;
     }
 
     /// Configures the world for the current stage.
@@ -315,7 +242,7 @@ impl RunState {
     /// Shear strain of the shear stage so far (its final value once a run ends in shear).
     pub fn strain(&self) -> f64 {
         let sheared_last = self.finished && matches!(self.stages.last(), Some(Stage::Shear { .. }));
-        if (self.current_stage_code() == 1 || sheared_last) && self.shear_height > 0.0 {
+        if (self.stage_kind() == StageKind::Shear || sheared_last) && self.shear_height > 0.0 {
             let v = self
                 .servo_plate
                 .map_or(0.0, |k| self.world.plates[k].velocity.y);
@@ -330,7 +257,7 @@ impl RunState {
         SeriesRow {
             step: self.world.step,
             time: self.world.time,
-            stage: self.current_stage_code(),
+            stage: self.stage_kind(),
             strain: self.strain(),
             p_wall: p,
             height: h,
@@ -407,11 +334,7 @@ impl RunState {
     }
 
     pub fn series_csv(&self) -> Csv {
-        let mut csv = Csv::new(&SERIES_HEADER);
-        for r in &self.series {
-            csv.row(&r.values());
-        }
-        csv
+        crate::observe::series_csv(&self.series)
     }
 }
 
@@ -458,10 +381,10 @@ pub fn drive_observed(
             && last_stage != state.stage
         {
             last_stage = state.stage;
-            let name = match state.stages.get(state.stage) {
-                Some(Stage::Compaction { .. }) => "compaction",
-                Some(Stage::Shear { .. }) => "shear",
-                _ => "run",
+            // The free stage reads "run" on the bar.
+            let name = match state.stage_kind() {
+                StageKind::Free => "run",
+                kind => kind.name(),
             };
             b.set_prefix(name);
             b.set_length(state.stage_total);
@@ -523,7 +446,7 @@ pub fn drive_observed(
         }
         if plan.snapshot_every > 0
             && step.is_multiple_of(plan.snapshot_every)
-            && (!plan.snapshot_shear_only || state.current_stage_code() == 1)
+            && (!plan.snapshot_shear_only || state.stage_kind() == StageKind::Shear)
         {
             let path = plan.dir.join(format!("snap.{step:010}.bin"));
             checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
@@ -580,135 +503,4 @@ pub fn start(
     let built = scene.build(file)?;
     let dir = built.out_dir.clone();
     Ok((RunState::new(built, file, text), dir))
-}
-
-/// Steady state of a sheared run: where P_w and μ_eff stop drifting.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SteadyState {
-    pub strain: f64,
-    pub p_mean: f64,
-    pub p_std: f64,
-    pub mu_mean: f64,
-    pub mu_std: f64,
-    pub samples: usize,
-}
-
-/// Detects the steady state: shear rows are cut into blocks of `block` strain; the reference is
-/// the final half of the blocks, whose block-to-block scatter (from successive differences)
-/// measures the steady fluctuation. The steady part starts at the first block from which every later block
-/// mean of μ_eff and of P_w lies within 3 such deviations (at least 1 %) of the reference mean,
-/// and the two halves of that part agree to within a third of it (no trend).
-pub fn steady_state(rows: &[SeriesRow], block: f64) -> Option<SteadyState> {
-    let shear: Vec<&SeriesRow> = rows.iter().filter(|r| r.stage == 1).collect();
-    if shear.len() < 8 {
-        return None;
-    }
-    let gmax = shear.last()?.strain;
-    let nblocks = (gmax / block).floor() as usize;
-    if nblocks < 4 {
-        return None;
-    }
-    let mut acc = vec![(0.0, 0.0, 0usize); nblocks];
-    for r in &shear {
-        let b = ((r.strain / block) as usize).min(nblocks - 1);
-        acc[b].0 += r.mu_eff;
-        acc[b].1 += r.p_wall;
-        acc[b].2 += 1;
-    }
-    let means: Vec<(f64, f64, f64)> = acc
-        .iter()
-        .enumerate()
-        .filter(|(_, b)| b.2 > 0)
-        .map(|(k, b)| (b.0 / b.2 as f64, b.1 / b.2 as f64, k as f64 * block))
-        .collect();
-    let half = &means[means.len() / 2..];
-    let mean =
-        |f: &dyn Fn(&(f64, f64, f64)) -> f64| half.iter().map(f).sum::<f64>() / half.len() as f64;
-    let mu_ref = mean(&|m| m.0);
-    let p_ref = mean(&|m| m.1);
-    // Scatter from successive differences (σ² = ⟨Δ²⟩/2): blind to a slow trend, which would
-    // otherwise widen its own tolerance.
-    let sd = |f: &dyn Fn(&(f64, f64, f64)) -> f64| {
-        (half
-            .windows(2)
-            .map(|w| (f(&w[1]) - f(&w[0])).powi(2))
-            .sum::<f64>()
-            / (2.0 * (half.len() - 1) as f64))
-            .sqrt()
-    };
-    let mu_tol = (3.0 * sd(&|m| m.0)).max(0.01 * mu_ref.abs());
-    let p_tol = (3.0 * sd(&|m| m.1)).max(0.01 * p_ref.abs());
-    // No trend either: the two halves of the steady part agree within the tolerance's third.
-    let no_trend = |b: &[(f64, f64, f64)]| {
-        let h = b.len() / 2;
-        let avg = |x: &[(f64, f64, f64)], f: fn(&(f64, f64, f64)) -> f64| {
-            x.iter().map(f).sum::<f64>() / x.len() as f64
-        };
-        (avg(&b[..h], |m| m.0) - avg(&b[h..], |m| m.0)).abs() <= mu_tol / 1.5
-            && (avg(&b[..h], |m| m.1) - avg(&b[h..], |m| m.1)).abs() <= p_tol / 1.5
-    };
-    let start = (0..means.len().saturating_sub(3)).find(|&s| {
-        means[s..]
-            .iter()
-            .all(|m| (m.0 - mu_ref).abs() <= mu_tol && (m.1 - p_ref).abs() <= p_tol)
-            && no_trend(&means[s..])
-    })?;
-    let g0 = means[start].2;
-    let steady: Vec<&&SeriesRow> = shear.iter().filter(|r| r.strain >= g0).collect();
-    let n = steady.len() as f64;
-    let p_mean = steady.iter().map(|r| r.p_wall).sum::<f64>() / n;
-    let mu_mean = steady.iter().map(|r| r.mu_eff).sum::<f64>() / n;
-    Some(SteadyState {
-        strain: g0,
-        p_mean,
-        p_std: (steady
-            .iter()
-            .map(|r| (r.p_wall - p_mean).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt(),
-        mu_mean,
-        mu_std: (steady
-            .iter()
-            .map(|r| (r.mu_eff - mu_mean).powi(2))
-            .sum::<f64>()
-            / n)
-            .sqrt(),
-        samples: steady.len(),
-    })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn steady_state_starts_after_the_transient() {
-        // μ relaxes from 0.6 to 0.35 by strain 1, then fluctuates; P steady.
-        let rows: Vec<SeriesRow> = (0..400)
-            .map(|k| {
-                let g = k as f64 * 0.01;
-                let wiggle = 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5);
-                SeriesRow {
-                    stage: 1,
-                    strain: g,
-                    mu_eff: 0.35 + 0.25 * (-(g / 0.25)).exp() + wiggle,
-                    p_wall: 1e4 * (1.0 + wiggle),
-                    ..Default::default()
-                }
-            })
-            .collect();
-        let ss = steady_state(&rows, 0.1).unwrap();
-        assert!(ss.strain >= 0.7 && ss.strain <= 1.6, "{ss:?}");
-        assert!((ss.mu_mean - 0.35).abs() < 0.01);
-        // Still drifting at the end: no steady state.
-        let drifting: Vec<SeriesRow> = rows
-            .iter()
-            .map(|r| SeriesRow {
-                mu_eff: r.strain,
-                ..*r
-            })
-            .collect();
-        assert!(steady_state(&drifting, 0.1).is_none_or(|s| s.strain > 3.0));
-    }
 }

@@ -10,6 +10,7 @@ use crate::dem::packing::{
 use crate::dem::stability::{Limits, TimeStep, choose_time_step};
 use crate::dem::walls::{PlaneWall, Plate, Servo, ServoForm};
 use crate::dem::{Domain, Material, World};
+use crate::observe::StageKind;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -326,6 +327,16 @@ pub enum Stage {
     },
     /// Plain integration for `steps`.
     Free { steps: u64 },
+}
+
+impl Stage {
+    pub fn kind(&self) -> StageKind {
+        match self {
+            Stage::Compaction { .. } => StageKind::Compaction,
+            Stage::Shear { .. } => StageKind::Shear,
+            Stage::Free { .. } => StageKind::Free,
+        }
+    }
 }
 
 /// A built scene: the world, its stages, the chosen time step, where outputs go.

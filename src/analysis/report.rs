@@ -11,7 +11,7 @@ use super::series::{ROW_HEADER, SnapshotRow, StrainSource, row_of, snapshot_stra
 use super::stats::{Moments, moments, pearson, quantile_bins};
 use super::structure::{PairDistribution, coordination_distribution, pair_distribution};
 use crate::io::{Csv, atomic_write};
-use crate::run::{SeriesRow, steady_state};
+use crate::observe::{SeriesRow, StageKind, read_series, steady_state};
 use crate::snapshot::Snapshot;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -722,7 +722,7 @@ fn figures(
         points: r.rows.len() < 3,
     };
     let shear_rows: Vec<&SeriesRow> = series
-        .map(|s| s.iter().filter(|w| w.stage == 1).collect())
+        .map(|s| s.iter().filter(|w| w.stage == StageKind::Shear).collect())
         .unwrap_or_default();
     let run_curve = |name: &str, f: &dyn Fn(&SeriesRow) -> f64| Curve {
         name: name.into(),
@@ -998,55 +998,6 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
         }
     }
     m
-}
-
-/// Reads `timeseries.csv` of a run folder (columns by header name).
-pub fn read_series(path: &Path) -> anyhow::Result<Vec<SeriesRow>> {
-    let text = std::fs::read_to_string(path)?;
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines
-        .next()
-        .unwrap_or("")
-        .split(',')
-        .map(str::trim)
-        .collect();
-    let col = |name: &str| header.iter().position(|h| *h == name);
-    let idx: Vec<Option<usize>> = crate::run::SERIES_HEADER.iter().map(|h| col(h)).collect();
-    let mut rows = Vec::new();
-    for (ln, line) in lines.enumerate() {
-        if line.trim().is_empty() {
-            continue;
-        }
-        let cells: Vec<&str> = line.split(',').collect();
-        let get = |k: usize| -> anyhow::Result<f64> {
-            match idx[k] {
-                Some(c) => cells
-                    .get(c)
-                    .ok_or_else(|| {
-                        anyhow::anyhow!("{}:{}: too few columns", path.display(), ln + 2)
-                    })?
-                    .trim()
-                    .parse::<f64>()
-                    .map_err(|e| anyhow::anyhow!("{}:{}: {e}", path.display(), ln + 2)),
-                None => Ok(0.0),
-            }
-        };
-        rows.push(SeriesRow {
-            step: get(0)? as u64,
-            time: get(1)?,
-            stage: get(2)? as u8,
-            strain: get(3)?,
-            p_wall: get(4)?,
-            height: get(5)?,
-            tau: get(6)?,
-            mu_eff: get(7)?,
-            kinetic: get(8)?,
-            coordination: get(9)?,
-            phi: get(10)?,
-            plate_vz: get(11)?,
-        });
-    }
-    Ok(rows)
 }
 
 /// `fivefold analyze`: `inputs` are LAMMPS text dumps (every frame, with the seed material) or

@@ -3,7 +3,7 @@
 use super::grain::{GrainFields, Slab, plates_bottom_top};
 use super::network::Networks;
 use crate::dem::material::sphere_volume;
-use crate::run::SeriesRow;
+use crate::observe::SeriesRow;
 use crate::snapshot::Snapshot;
 use std::collections::HashMap;
 

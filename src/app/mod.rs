@@ -719,7 +719,7 @@ impl ExplorerApp {
                         b.frames = 0;
                         b.pictures0 = self.pictures_shown;
                     }
-                    None if f.error.is_some() || f.stage == "finished" => {
+                    None if f.error.is_some() || f.stage.is_none() => {
                         println!(
                             "window benchmark: the scene does not run ({})",
                             f.error.as_deref().unwrap_or("finished")
@@ -729,7 +729,7 @@ impl ExplorerApp {
                     }
                     None => {}
                     // The default scene runs about 15 s: the benchmark starts it again when it ends.
-                    Some(_) if f.stage == "finished" => {
+                    Some(_) if f.stage.is_none() => {
                         // Once per finished frame: later frames repeat it until the reset lands.
                         let at = Arc::as_ptr(&f.snapshot) as usize;
                         if b.restarted_at != at {
@@ -844,7 +844,7 @@ impl ExplorerApp {
             Some(f) => (
                 f.running,
                 f.snapshot.step,
-                f.stage,
+                f.stage.map_or("finished", crate::observe::StageKind::name),
                 f.strain,
                 f.steps_per_s,
                 f.scene_name.clone(),

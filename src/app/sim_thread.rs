@@ -5,7 +5,7 @@
 
 use crate::analysis::grain::Slab as FlowSlab;
 use crate::render::view::ColorBy;
-use crate::run::{RunState, SeriesRow};
+use crate::run::{RunState, SeriesRow, StageKind};
 use crate::scene::{DEFAULT_SCENE, Scene};
 use crate::snapshot::Snapshot;
 use std::panic::AssertUnwindSafe;
@@ -243,8 +243,8 @@ pub struct SimFrame {
     pub running: bool,
     /// Last error or caught panic of the simulation (it is paused then).
     pub error: Option<String>,
-    /// "compaction", "shear", "free" or "finished".
-    pub stage: &'static str,
+    /// The stage being run; `None` once the run is finished.
+    pub stage: Option<StageKind>,
     pub strain: f64,
     /// Simulation speed over the last second of running, steps/s.
     pub steps_per_s: f64,
@@ -661,7 +661,7 @@ impl Sim {
                 self.running = false;
                 // The state may be half-updated: keep it for inspection, but do not run on.
                 if let Some(s) = self.state.as_mut() {
-                    s.finished = true;
+                    s.halt();
                 }
             }
         }
@@ -730,15 +730,7 @@ impl Sim {
             return;
         };
         self.last_publish = Instant::now();
-        let stage = if state.finished {
-            "finished"
-        } else {
-            match state.stages.get(state.stage) {
-                Some(crate::scene::Stage::Compaction { .. }) => "compaction",
-                Some(crate::scene::Stage::Shear { .. }) => "shear",
-                _ => "free",
-            }
-        };
+        let stage = state.active_stage();
         let f = SimFrame {
             snapshot: Arc::new(state.snapshot()),
             series: Arc::new(self.series.clone()),
@@ -821,27 +813,8 @@ impl Sim {
 /// Applies a live parameter to the running state.
 fn apply_live(st: &mut RunState, p: Param, v: f64) {
     match p {
-        Param::Pressure => {
-            for plate in st.world.plates.iter_mut() {
-                if let Some(s) = plate.servo.as_mut() {
-                    s.pressure = v;
-                }
-            }
-        }
-        Param::ShearVelocity => {
-            let in_shear = matches!(
-                st.stages.get(st.stage),
-                Some(crate::scene::Stage::Shear { .. })
-            );
-            for stage in st.stages.iter_mut() {
-                if let crate::scene::Stage::Shear { velocity, .. } = stage {
-                    *velocity = v;
-                }
-            }
-            if in_shear && let Some(k) = st.servo_plate {
-                st.world.plates[k].velocity.y = v;
-            }
-        }
+        Param::Pressure => st.set_pressure(v),
+        Param::ShearVelocity => st.set_shear_velocity(v),
         _ => {}
     }
 }

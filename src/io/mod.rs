@@ -1,7 +1,9 @@
-//! Files: atomic writes, CSV tables, LAMMPS dumps, checkpoints.
+//! Files: atomic writes, CSV tables (typed through serde in [`table`]), LAMMPS dumps,
+//! checkpoints.
 
 pub mod checkpoint;
 pub mod dump;
+pub mod table;
 
 use std::io::Write;
 use std::path::{Path, PathBuf};

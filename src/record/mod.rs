@@ -23,7 +23,7 @@
 //! file sink has been closed (its footer written). A run that is killed, or a recorder dropped
 //! without `finish`, leaves only `FILE.tmp` behind, never a half-written `FILE`.
 
-use crate::run::SeriesRow;
+use crate::observe::{SeriesRow, StageKind};
 use crate::snapshot::Snapshot;
 use anyhow::{Context, Result};
 use rerun::{
@@ -83,7 +83,7 @@ pub struct Recorder {
     rec: Option<RecordingStream>,
     tmp: PathBuf,
     path: PathBuf,
-    last_stage: Option<u8>,
+    last_stage: Option<StageKind>,
     frames: u64,
     rows: u64,
 }
@@ -350,14 +350,9 @@ impl Recorder {
             rec.log(name, &Scalars::single(v))?;
         }
         if self.last_stage != Some(r.stage) {
-            let name = match r.stage {
-                0 => "compaction",
-                1 => "shear",
-                _ => "free",
-            };
             rec.log(
                 "log",
-                &TextLog::new(format!("stage {name} at step {}", r.step)),
+                &TextLog::new(format!("stage {} at step {}", r.stage.name(), r.step)),
             )?;
             self.last_stage = Some(r.stage);
         }

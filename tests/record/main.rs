@@ -4,8 +4,8 @@
 
 use fivefold::dem::material::sphere_mass;
 use fivefold::dem::{Domain, Material};
+use fivefold::observe::{SeriesRow, StageKind};
 use fivefold::record::{Coloring, RecordOptions, Recorder, tmp_path};
-use fivefold::run::SeriesRow;
 use fivefold::snapshot::{Contact, PlateState, Snapshot};
 use glam::DVec3;
 use rerun::external::arrow::array::Array as _;
@@ -190,7 +190,7 @@ fn read_back(path: &Path) -> BTreeMap<String, EntityLog> {
     out
 }
 
-fn row(step: u64, stage: u8) -> SeriesRow {
+fn row(step: u64, stage: StageKind) -> SeriesRow {
     SeriesRow {
         step,
         time: step as f64 * 1e-6,
@@ -231,7 +231,16 @@ fn recording_round_trip() {
     for (s, o) in snaps.iter().zip(&opts) {
         rec.log_snapshot(s, o).expect("log snapshot");
     }
-    let rows: Vec<SeriesRow> = (0..6).map(|k| row(k * 40, u8::from(k >= 3))).collect();
+    let rows: Vec<SeriesRow> = (0..6)
+        .map(|k| {
+            let stage = if k >= 3 {
+                StageKind::Shear
+            } else {
+                StageKind::Compaction
+            };
+            row(k * 40, stage)
+        })
+        .collect();
     for r in &rows {
         rec.log_series(r).expect("log series");
     }

@@ -1,6 +1,6 @@
 //! Plane shear of the smoke scene: pressure, profile, containment, friction, servo stability, resume.
 
-use fivefold::run::{self, OutputPlan, RunState};
+use fivefold::run::{self, OutputPlan, RunState, StageKind};
 use fivefold::scene::Scene;
 
 const SMOKE: &str = include_str!("../../configs/smoke.toml");
@@ -61,7 +61,7 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
                 w.pos[i].z
             );
         }
-        if s.current_stage_code() == 1 && s.strain() > 1.0 {
+        if s.stage_kind() == StageKind::Shear && s.strain() > 1.0 {
             profiles.push(velocity_profile(&s, 8));
         }
         if s.finished {
@@ -77,7 +77,7 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
     let steady: Vec<_> = s
         .series
         .iter()
-        .filter(|r| r.stage == 1 && r.strain >= ss.strain.max(1.0))
+        .filter(|r| r.stage == StageKind::Shear && r.strain >= ss.strain.max(1.0))
         .collect();
     let p_mean = steady.iter().map(|r| r.p_wall).sum::<f64>() / steady.len() as f64;
     let mu_mean = steady.iter().map(|r| r.mu_eff).sum::<f64>() / steady.len() as f64;
@@ -138,7 +138,7 @@ fn servo_envelope(pressure: f64, strain: f64, settled: f64) -> (Vec<f64>, f64) {
     let shear: Vec<f64> = s
         .series
         .iter()
-        .filter(|r| r.stage == 1)
+        .filter(|r| r.stage == StageKind::Shear)
         .map(|r| r.plate_vz)
         .collect();
     let w = shear.len() / 4;
@@ -148,12 +148,12 @@ fn servo_envelope(pressure: f64, strain: f64, settled: f64) -> (Vec<f64>, f64) {
     let p_mean = s
         .series
         .iter()
-        .filter(|r| r.stage == 1 && r.strain > settled)
+        .filter(|r| r.stage == StageKind::Shear && r.strain > settled)
         .map(|r| r.p_wall)
         .sum::<f64>()
         / s.series
             .iter()
-            .filter(|r| r.stage == 1 && r.strain > settled)
+            .filter(|r| r.stage == StageKind::Shear && r.strain > settled)
             .count() as f64;
     (rms, p_mean)
 }
