@@ -8,6 +8,7 @@ pub mod cmd;
 pub mod cputime;
 pub mod dem;
 pub mod io;
+pub mod observe;
 #[cfg(feature = "rerun")]
 pub mod record;
 #[cfg(feature = "render")]
