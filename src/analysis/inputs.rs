@@ -1,8 +1,7 @@
 //! What `fivefold analyze` reads: LAMMPS text dumps (every frame, with the seed material) or
 //! run folders holding `snap.*.bin` snapshots and `timeseries.csv`.
 
-use super::report::read_series;
-use crate::run::SeriesRow;
+use crate::observe::{SeriesRow, read_series};
 use crate::snapshot::Snapshot;
 use std::path::PathBuf;
 

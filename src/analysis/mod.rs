@@ -12,7 +12,7 @@
 //!   `wall_exclusion` diameters from both plates; the time series, the LFFS bins, the
 //!   correlations, the coordination distribution and the claims use them. Profiles show all
 //!   heights.
-//! - "Steady" snapshots: those at or after the steady-state strain `run::steady_state` finds in
+//! - "Steady" snapshots: those at or after the steady-state strain `observe::steady_state` finds in
 //!   the run's time series; without one (or when it finds none), those in the upper half of
 //!   the snapshots' strain range; without strains, the later half of the snapshots.
 //! - Local velocity gradient: see [`gradient`] (shear-rate magnitude √(2 D:D)).
@@ -35,7 +35,7 @@ mod tests;
 pub use claims::{Claim, Thresholds, Verdict};
 pub use dump::snapshot_from_dump;
 pub use gradient::NeighbourKind;
-pub use report::{Report, analyze, cmd_analyze};
+pub use report::{Report, analyze};
 
 use crate::tess::Filters;
 
