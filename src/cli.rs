@@ -1,5 +1,6 @@
 //! Command-line interface: one function per subcommand.
 
+use crate::cmd::progress::{self, Progress};
 use crate::run::{self, OutputPlan, RunState};
 use crate::scene::{DEFAULT_SCENE, Scene};
 use anyhow::{Context, Result, bail};
@@ -208,8 +209,8 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
         rayon::current_num_threads(),
         dir.display()
     );
-    let plan = OutputPlan::from_scene(&scene, dir.clone(), !a.quiet);
-    run::install_interrupt_handler();
+    let plan = OutputPlan::from_scene(&scene, dir.clone());
+    progress::install_interrupt_handler();
     let t0 = std::time::Instant::now();
     #[cfg(feature = "render")]
     let frames_every = a.frames_every.filter(|&n| n > 0);
@@ -217,12 +218,19 @@ pub fn cmd_run(a: RunArgs) -> Result<()> {
     let frames_every: Option<u64> = None;
     let result = match frames_every {
         #[cfg(feature = "render")]
-        Some(every) => drive_with_frames(&mut state, &plan, a.steps, every, &dir.join("frames")),
+        Some(every) => drive_with_frames(
+            &mut state,
+            &plan,
+            a.steps,
+            every,
+            &dir.join("frames"),
+            !a.quiet,
+        ),
         _ => {
             #[cfg(feature = "rerun")]
             let r = drive_recorded(&mut state, &plan, &a, scene.output.timeseries_every)?;
             #[cfg(not(feature = "rerun"))]
-            let r = run::drive(&mut state, &plan, a.steps);
+            let r = run::drive_observed(&mut state, &plan, a.steps, &mut Progress::new(!a.quiet));
             r
         }
     };
@@ -372,7 +380,12 @@ fn drive_recorded(
 ) -> Result<Result<(), run::RunError>> {
     use crate::record::{Coloring, RecordOptions, Recorder};
     let Some(path) = &a.rerun else {
-        return Ok(run::drive(state, plan, a.steps));
+        return Ok(run::drive_observed(
+            state,
+            plan,
+            a.steps,
+            &mut Progress::new(!a.quiet),
+        ));
     };
     let name = a.rerun_color.as_deref().unwrap_or("spin");
     let coloring = Coloring::from_name(name)
@@ -406,12 +419,12 @@ fn drive_recorded(
         Ok(())
     };
     let mut failed = log(&mut rec, state, true).err();
-    let mut observer = |st: &RunState| {
+    let record = run::OnStep(|st: &RunState| {
         if failed.is_none() {
             failed = log(&mut rec, st, false).err();
         }
-    };
-    let result = run::drive_observed(state, plan, a.steps, Some(&mut observer));
+    });
+    let result = run::drive_observed(state, plan, a.steps, &mut (record, Progress::new(!a.quiet)));
     if failed.is_none() {
         failed = log(&mut rec, state, true).err();
     }
@@ -427,7 +440,8 @@ fn drive_recorded(
     Ok(result)
 }
 
-/// `run::drive` in chunks of `every` steps with an LFFS picture after each.
+/// `run::drive` in chunks of `every` steps with an LFFS picture after each (and a progress bar
+/// per chunk when `shown`).
 #[cfg(feature = "render")]
 fn drive_with_frames(
     state: &mut RunState,
@@ -435,6 +449,7 @@ fn drive_with_frames(
     max_steps: Option<u64>,
     every: u64,
     frames: &std::path::Path,
+    shown: bool,
 ) -> Result<(), run::RunError> {
     use crate::render::view::ViewOptions;
     let io = |e: std::io::Error| run::RunError::Io {
@@ -466,7 +481,7 @@ fn drive_with_frames(
             break;
         }
         let chunk = max_steps.map_or(every, |m| every.min(m - done));
-        run::drive(state, plan, Some(chunk))?;
+        run::drive_observed(state, plan, Some(chunk), &mut Progress::new(shown))?;
         done += chunk;
     }
     Ok(())

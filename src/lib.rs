@@ -6,6 +6,10 @@ pub mod analysis;
 pub mod app;
 pub mod bench;
 pub mod cli;
+/// Commands (the terminal side of the library).
+pub mod cmd {
+    pub mod progress;
+}
 pub mod convergence;
 pub mod cputime;
 pub mod dem;

@@ -18,7 +18,6 @@ fn quiet_plan(dir: &std::path::Path, series_every: u64) -> OutputPlan {
         checkpoint_every: 0,
         snapshot_every: 0,
         snapshot_shear_only: true,
-        progress: false,
     }
 }
 
@@ -219,7 +218,7 @@ fn every_output_is_written_and_readable() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::parse(&text, "smoke.toml").unwrap();
     let mut s = run::start(&scene, "smoke.toml", &text).unwrap().0;
-    let plan = OutputPlan::from_scene(&scene, dir.path().to_path_buf(), false);
+    let plan = OutputPlan::from_scene(&scene, dir.path().to_path_buf());
     run::drive(&mut s, &plan, Some(2000)).unwrap();
     let frames = fivefold::io::dump::read_dump(dir.path().join("dump.0000002000.txt")).unwrap();
     assert_eq!(frames.len(), 1);

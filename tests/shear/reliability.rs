@@ -283,7 +283,7 @@ fn a_fault_during_a_run_leaves_the_last_good_state_as_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::parse(SMOKE, "smoke.toml").unwrap();
     let mut s = run::start(&scene, "smoke.toml", SMOKE).unwrap().0;
-    let plan = run::OutputPlan::from_scene(&scene, dir.path().to_path_buf(), false);
+    let plan = run::OutputPlan::from_scene(&scene, dir.path().to_path_buf());
     s.inject_nan = Some((2600, 3));
     let err = run::drive(&mut s, &plan, None).unwrap_err();
     let text = err.to_string();

@@ -1,0 +1,208 @@
+//! The driver loop: steps a [`RunState`] to its end, writing the series, dumps, snapshots and
+//! checkpoints its [`OutputPlan`] asks for, and telling a [`RunObserver`] what happens. It prints
+//! nothing: progress bars and Ctrl-C belong to the command that attaches an observer.
+
+use super::checkpoint::write_checkpoint;
+use super::{RunError, RunState, SeriesRow, StageKind, io_err};
+use crate::io::{atomic_write, checkpoint};
+use crate::scene::Scene;
+use std::path::PathBuf;
+
+/// Where and how often to write.
+#[derive(Clone, Debug)]
+pub struct OutputPlan {
+    pub dir: PathBuf,
+    pub series_every: u64,
+    pub dump_every: u64,
+    pub checkpoint_every: u64,
+    pub snapshot_every: u64,
+    pub snapshot_shear_only: bool,
+}
+
+impl OutputPlan {
+    /// The plan a scene asks for, into `dir`.
+    pub fn from_scene(scene: &Scene, dir: PathBuf) -> OutputPlan {
+        OutputPlan {
+            dir,
+            series_every: scene.output.timeseries_every,
+            dump_every: scene.output.dump_every,
+            checkpoint_every: scene.output.checkpoint_every,
+            snapshot_every: scene.output.snapshot_every,
+            snapshot_shear_only: scene.output.snapshot_shear_only,
+        }
+    }
+}
+
+/// Why a run stops before its end.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stopping {
+    /// The observer asked to stop; a checkpoint of the state now follows.
+    Interrupted,
+    /// A step failed its checks; the last good state becomes the checkpoint.
+    Fault,
+}
+
+/// What a command attaches to a run (a progress bar, a recording, a stop request). Every method
+/// does nothing by default; `()` is the observer that watches nothing.
+pub trait RunObserver {
+    /// Before the first step, and whenever the run enters another stage (or its end).
+    fn stage_started(&mut self, _state: &RunState) {}
+    /// A row was added to the time series.
+    fn row_added(&mut self, _row: &SeriesRow) {}
+    /// After every step, once its row, dump, snapshot and checkpoint are written.
+    fn stepped(&mut self, _state: &RunState) {}
+    /// Asked before every step: `true` writes a checkpoint and ends the run with
+    /// [`RunError::Interrupted`].
+    fn stop_requested(&mut self) -> bool {
+        false
+    }
+    /// The run stops early; called before its checkpoint is written.
+    fn stopping(&mut self, _why: Stopping) {}
+    /// The run reached its end or its step budget; called before the last checkpoint.
+    fn finished(&mut self, _state: &RunState) {}
+}
+
+impl RunObserver for () {}
+
+/// Two observers, told in order.
+impl<A: RunObserver, B: RunObserver> RunObserver for (A, B) {
+    fn stage_started(&mut self, state: &RunState) {
+        self.0.stage_started(state);
+        self.1.stage_started(state);
+    }
+    fn row_added(&mut self, row: &SeriesRow) {
+        self.0.row_added(row);
+        self.1.row_added(row);
+    }
+    fn stepped(&mut self, state: &RunState) {
+        self.0.stepped(state);
+        self.1.stepped(state);
+    }
+    fn stop_requested(&mut self) -> bool {
+        // Both are asked, so neither misses a request.
+        let a = self.0.stop_requested();
+        let b = self.1.stop_requested();
+        a || b
+    }
+    fn stopping(&mut self, why: Stopping) {
+        self.0.stopping(why);
+        self.1.stopping(why);
+    }
+    fn finished(&mut self, state: &RunState) {
+        self.0.finished(state);
+        self.1.finished(state);
+    }
+}
+
+/// An observer that calls `.0` after every step.
+pub struct OnStep<F: FnMut(&RunState)>(pub F);
+
+impl<F: FnMut(&RunState)> RunObserver for OnStep<F> {
+    fn stepped(&mut self, state: &RunState) {
+        (self.0)(state);
+    }
+}
+
+/// Steps between in-memory copies of the state kept for a fault (a multiple of the check
+/// interval, so the copy has passed the checks).
+fn good_every(check_interval: u64) -> u64 {
+    let c = check_interval.max(1);
+    c * 1000u64.div_ceil(c)
+}
+
+/// Runs to the end (or `max_steps` more steps), writing what `plan` asks for.
+pub fn drive(
+    state: &mut RunState,
+    plan: &OutputPlan,
+    max_steps: Option<u64>,
+) -> Result<(), RunError> {
+    drive_observed(state, plan, max_steps, &mut ())
+}
+
+/// [`drive`], telling `observer` what happens.
+pub fn drive_observed(
+    state: &mut RunState,
+    plan: &OutputPlan,
+    max_steps: Option<u64>,
+    observer: &mut dyn RunObserver,
+) -> Result<(), RunError> {
+    std::fs::create_dir_all(&plan.dir).map_err(io_err(&plan.dir))?;
+    let mut last_stage = usize::MAX;
+    let mut done = 0u64;
+    let keep_every = good_every(state.world.limits.check_interval);
+    let mut last_good: Option<Box<RunState>> = None;
+    if state.series.is_empty() && plan.series_every > 0 {
+        let r = state.row();
+        state.series.push(r);
+    }
+    loop {
+        if last_stage != state.stage {
+            last_stage = state.stage;
+            observer.stage_started(state);
+        }
+        if max_steps.is_some_and(|m| done >= m) {
+            break;
+        }
+        if observer.stop_requested() {
+            observer.stopping(Stopping::Interrupted);
+            write_checkpoint(state, plan)?;
+            return Err(RunError::Interrupted {
+                step: state.world.step,
+            });
+        }
+        let going = match state.advance() {
+            Ok(g) => g,
+            Err(RunError::BlowUp(err)) => {
+                observer.stopping(Stopping::Fault);
+                // The last copy that passed the checks becomes the checkpoint (with its series).
+                let checkpoint_step = match last_good.as_deref() {
+                    Some(good) => {
+                        write_checkpoint(good, plan)?;
+                        Some(good.world.step)
+                    }
+                    None => None,
+                };
+                return Err(RunError::Fault {
+                    err,
+                    checkpoint_step,
+                });
+            }
+            Err(e) => return Err(e),
+        };
+        done += 1;
+        let step = state.world.step;
+        if plan.series_every > 0
+            && step.is_multiple_of(plan.series_every)
+            && state.series.last().is_none_or(|r| r.step != step)
+        {
+            let r = state.row();
+            observer.row_added(&r);
+            state.series.push(r);
+        }
+        if plan.dump_every > 0 && step.is_multiple_of(plan.dump_every) {
+            let path = plan.dir.join(format!("dump.{step:010}.txt"));
+            atomic_write(&path, crate::io::dump_text(&state.snapshot()).as_bytes())
+                .map_err(io_err(&path))?;
+        }
+        if plan.snapshot_every > 0
+            && step.is_multiple_of(plan.snapshot_every)
+            && (!plan.snapshot_shear_only || state.stage_kind() == StageKind::Shear)
+        {
+            let path = plan.dir.join(format!("snap.{step:010}.bin"));
+            checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
+        }
+        if plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every) {
+            write_checkpoint(state, plan)?;
+        }
+        if step.is_multiple_of(keep_every) {
+            last_good = Some(Box::new(state.clone()));
+        }
+        observer.stepped(state);
+        if !going {
+            break;
+        }
+    }
+    observer.finished(state);
+    write_checkpoint(state, plan)?;
+    Ok(())
+}

@@ -1,0 +1,113 @@
+//! The stage logic: entering a stage sets the plates up for it; advancing steps the world and
+//! decides when the stage is over (compaction: two windows on target in a row).
+
+use super::{RunError, RunState, observe};
+use crate::scene::Stage;
+
+impl RunState {
+    /// Configures the world for the current stage.
+    pub(super) fn enter_stage(&mut self) {
+        self.stage_step = 0;
+        let Some(stage) = self.stages.get(self.stage).cloned() else {
+            self.finished = true;
+            return;
+        };
+        match stage {
+            Stage::Compaction {
+                max_steps,
+                max_speed,
+                ..
+            } => {
+                self.stage_total = max_steps;
+                if let Some(k) = self.servo_plate
+                    && let Some(s) = self.world.plates[k].servo.as_mut()
+                {
+                    s.max_speed = max_speed;
+                }
+            }
+            Stage::Shear {
+                strain,
+                velocity,
+                max_speed,
+            } => {
+                let (_, _, h, _) = observe(&self.world, self.servo_plate);
+                self.shear_height = h;
+                self.shear_start_time = self.world.time;
+                self.shear_start_step = self.world.step;
+                self.stage_total = if velocity > 0.0 {
+                    (strain * h / (velocity * self.world.dt)).ceil() as u64
+                } else {
+                    0
+                };
+                if let Some(k) = self.servo_plate {
+                    let plate = &mut self.world.plates[k];
+                    plate.velocity.y = velocity;
+                    if let Some(s) = plate.servo.as_mut() {
+                        s.max_speed = max_speed;
+                        // Shear runs under the plain servo law.
+                        s.approach = false;
+                        s.floor_speed = 0.0;
+                    }
+                }
+            }
+            Stage::Free { steps } => self.stage_total = steps,
+        }
+    }
+
+    /// Advances one step and the stage logic. Returns Ok(false) when the run is over.
+    pub fn advance(&mut self) -> Result<bool, RunError> {
+        if self.finished {
+            return Ok(false);
+        }
+        if self.stage_step >= self.stage_total
+            && !matches!(self.stages[self.stage], Stage::Compaction { .. })
+        {
+            self.stage += 1;
+            self.enter_stage();
+            return Ok(!self.finished);
+        }
+        self.world.step()?;
+        self.stage_step += 1;
+        if let Some((at, i)) = self.inject_nan
+            && self.world.step == at
+        {
+            self.world.vel[i] = glam::DVec3::splat(f64::NAN);
+        }
+        if let Stage::Compaction {
+            tolerance,
+            window_steps,
+            ..
+        } = self.stages[self.stage]
+        {
+            let k = self.servo_plate.unwrap_or(1);
+            let area = self.world.domain.area_normal_to(2);
+            let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
+            self.window_sum += self.world.plates[k].normal_stress(area);
+            self.window_n += 1;
+            if self.window_n >= window_steps {
+                let mean = self.window_sum / self.window_n as f64;
+                self.window_sum = 0.0;
+                self.window_n = 0;
+                // Two consecutive windows on target: the plate has settled, not just passed by.
+                if (mean - target).abs() <= tolerance * target {
+                    self.good_windows += 1;
+                } else {
+                    self.good_windows = 0;
+                }
+                if self.good_windows >= 2 {
+                    self.compaction_steps = Some(self.stage_step);
+                    self.stage += 1;
+                    self.enter_stage();
+                } else if self.stage_step >= self.stage_total {
+                    return Err(RunError::CompactionStalled {
+                        steps: self.stage_step,
+                        p_mean: mean,
+                        target,
+                        tolerance: 100.0 * tolerance,
+                    });
+                }
+            }
+        }
+        Ok(!self.finished)
+    }
+}
