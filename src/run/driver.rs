@@ -206,3 +206,102 @@ pub fn drive_observed(
     write_checkpoint(state, plan)?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TINY: &str = r#"
+name = "tiny"
+[material]
+density = 1000.0
+youngs_modulus = 1.0e7
+poisson_ratio = 0.15
+restitution = 0.9
+friction = 0.5
+[domain]
+size = [0.05, 0.05, 0.05]
+periodic = [false, false, false]
+gravity = [0.0, 0.0, -9.81]
+[[grains.list]]
+position = [0.025, 0.025, 0.02]
+radius = 0.003
+[[grains.list]]
+position = [0.025, 0.026, 0.03]
+radius = 0.003
+[walls]
+kind = "flat"
+[time]
+duration = 0.01
+[output]
+timeseries_every = 10
+"#;
+
+    /// Counts what the driver tells it; asks to stop after `stop_after` steps.
+    #[derive(Default)]
+    struct Counter {
+        stages: Vec<Option<StageKind>>,
+        rows: Vec<u64>,
+        steps: u64,
+        stopping: Vec<Stopping>,
+        finished: u32,
+        stop_after: Option<u64>,
+    }
+
+    impl RunObserver for Counter {
+        fn stage_started(&mut self, state: &RunState) {
+            self.stages.push(state.active_stage());
+        }
+        fn row_added(&mut self, row: &SeriesRow) {
+            self.rows.push(row.step);
+        }
+        fn stepped(&mut self, _: &RunState) {
+            self.steps += 1;
+        }
+        fn stop_requested(&mut self) -> bool {
+            self.stop_after.is_some_and(|n| self.steps >= n)
+        }
+        fn stopping(&mut self, why: Stopping) {
+            self.stopping.push(why);
+        }
+        fn finished(&mut self, _: &RunState) {
+            self.finished += 1;
+        }
+    }
+
+    #[test]
+    fn the_observer_hears_every_event_and_can_stop_the_run() {
+        let scene = Scene::parse(TINY, "tiny.toml").unwrap();
+        let (mut state, _) = crate::run::start(&scene, "tiny.toml", TINY).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let plan = OutputPlan::from_scene(&scene, dir.path().to_path_buf());
+        let mut first = Counter {
+            stop_after: Some(25),
+            ..Counter::default()
+        };
+        let err = drive_observed(&mut state, &plan, None, &mut first).unwrap_err();
+        assert!(matches!(err, RunError::Interrupted { step: 25 }), "{err}");
+        assert_eq!(first.stages, [Some(StageKind::Free)]);
+        assert_eq!(first.rows, [10, 20]);
+        assert_eq!(first.steps, 25);
+        assert_eq!(first.stopping, [Stopping::Interrupted]);
+        assert_eq!(first.finished, 0);
+        assert!(super::super::checkpoint_path(dir.path()).exists());
+
+        let mut rest = Counter::default();
+        drive_observed(&mut state, &plan, None, &mut rest).unwrap();
+        let total = match state.stages[0] {
+            crate::scene::Stage::Free { steps } => steps,
+            _ => unreachable!("a scene without shear runs one free stage"),
+        };
+        assert_eq!(state.world.step, total);
+        // The run ends inside its one stage's loop: no further stage is announced.
+        assert_eq!(rest.stages, [Some(StageKind::Free)]);
+        // The last call only closes the stage: it counts as a step without moving the world.
+        assert_eq!(rest.steps, total - 25 + 1);
+        assert_eq!(rest.finished, 1);
+        assert!(rest.stopping.is_empty());
+        assert_eq!(rest.rows.first(), Some(&30));
+        assert_eq!(state.series.len(), 1 + first.rows.len() + rest.rows.len());
+    }
+}

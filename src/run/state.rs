@@ -140,3 +140,32 @@ impl RunState {
         crate::observe::series_csv(&self.series)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{DEFAULT_SCENE, Scene};
+
+    #[test]
+    fn live_settings_reach_the_servo_the_stages_and_the_plate() {
+        let scene = Scene::parse(DEFAULT_SCENE, "default.toml").unwrap();
+        let (mut s, _) = crate::run::start(&scene, "default.toml", DEFAULT_SCENE).unwrap();
+        let k = s.servo_plate.unwrap();
+        assert_eq!(s.stage_kind(), StageKind::Compaction);
+        s.set_pressure(2.5e4);
+        assert_eq!(s.world.plates[k].servo.unwrap().pressure, 2.5e4);
+        // Compacting: the shear stage takes the new speed, the plate does not move yet.
+        s.set_shear_velocity(0.25);
+        assert!(matches!(s.stages[1], Stage::Shear { velocity, .. } if velocity == 0.25));
+        assert_eq!(s.world.plates[k].velocity.y, 0.0);
+        // Shearing: the plate takes it at once.
+        s.stage = 1;
+        s.enter_stage();
+        assert_eq!(s.world.plates[k].velocity.y, 0.25);
+        s.set_shear_velocity(0.5);
+        assert_eq!(s.world.plates[k].velocity.y, 0.5);
+        assert_eq!(s.active_stage(), Some(StageKind::Shear));
+        s.halt();
+        assert_eq!(s.active_stage(), None);
+    }
+}
