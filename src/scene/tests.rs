@@ -2,6 +2,11 @@
 
 use super::*;
 
+/// A change to the default scene.
+type Change = fn(&mut Scene);
+/// A change that captures what it puts in.
+type BuildChange = dyn Fn(&mut Scene);
+
 #[test]
 fn default_scene_parses_and_builds() {
     let s = Scene::parse(DEFAULT_SCENE, "default.toml").unwrap();
@@ -44,7 +49,7 @@ fn out_of_range_values_name_the_key() {
 }
 
 /// Every refusal `validate` can give, with its whole message (the scene is the default one).
-fn refusals() -> Vec<(&'static str, fn(&mut Scene))> {
+fn refusals() -> Vec<(&'static str, Change)> {
     vec![
         (
             "x.toml: `material.density`: must be > 0 kg/m³, got 0",
@@ -235,7 +240,7 @@ fn build_refusals_keep_their_messages() {
         velocity: [0.0; 3],
         omega: [0.0; 3],
     };
-    let cases: Vec<(&str, Box<dyn Fn(&mut Scene)>)> = vec![
+    let cases: Vec<(&str, Box<BuildChange>)> = vec![
         (
             "x.toml: `domain.size`: periodic edge x = 0.02 m is shorter than twice the interaction range 1.015e-2 m; enlarge the box",
             Box::new(|s| s.domain.size[0] = 0.02),
