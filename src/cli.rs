@@ -34,7 +34,7 @@ pub enum Command {
     Render(crate::render_cmd::RenderArgs),
     /// Open the interactive explorer (the default without a subcommand).
     #[cfg(feature = "gui")]
-    Gui(crate::app::GuiArgs),
+    Gui(crate::cmd::gui::GuiArgs),
     /// Radical tessellation of a LAMMPS/LIGGGHTS text dump: per-grain CSV and a summary.
     Tessellate(TessellateArgs),
     /// The seed's analysis of run folders (snap.*.bin + timeseries.csv) or dumps: CSV, PNG, report.md.
@@ -129,7 +129,7 @@ pub fn main_with(cli: Cli) -> Result<()> {
         #[cfg(feature = "render")]
         Some(Command::Render(a)) => crate::render_cmd::cmd_render(&a),
         #[cfg(feature = "gui")]
-        Some(Command::Gui(a)) => crate::app::run_gui(a),
+        Some(Command::Gui(a)) => crate::cmd::gui::run(a),
         Some(Command::Run(a)) => cmd_run(a),
         Some(Command::Convergence { out }) => crate::convergence::cmd_convergence(&out),
         Some(Command::Tessellate(a)) => cmd_tessellate(&a),
@@ -145,7 +145,7 @@ pub fn main_with(cli: Cli) -> Result<()> {
 fn no_subcommand() -> Result<()> {
     #[cfg(feature = "gui")]
     {
-        match crate::app::run_gui(crate::app::GuiArgs::default()) {
+        match crate::cmd::gui::run(crate::cmd::gui::GuiArgs::default()) {
             Ok(()) => return Ok(()),
             Err(e) => eprintln!("no window ({e:#}); running the default scene headless instead"),
         }

@@ -6,6 +6,7 @@ pub mod analysis;
 pub mod app;
 pub mod bench;
 pub mod cli;
+pub mod cmd;
 pub mod convergence;
 pub mod cputime;
 pub mod dem;

@@ -8,7 +8,7 @@
 //! the spheres are rasterized on a second device while the window lays out and presents; the
 //! window uploads the finished pixels (a 2.8 MB copy at most) and blits them.
 
-use super::sim_thread::Latest;
+use super::sim::Latest;
 use crate::render::view::{ViewData, ViewOptions};
 use crate::render::{Camera, MSAA_SAMPLES, Renderer};
 use std::sync::atomic::{AtomicBool, Ordering};

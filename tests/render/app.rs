@@ -1,8 +1,8 @@
 //! Explorer logic without a window: the simulation thread's commands, and the window's state
 //! driven through `ExplorerApp::draw` on a bare egui context (no wgpu picture: `gpu = None`).
 
-use fivefold::app::sim_thread::{Param, SimCommand, SimHandle};
-use fivefold::app::{ExplorerApp, GuiArgs};
+use fivefold::app::sim::{Param, SimCommand, SimHandle};
+use fivefold::app::{ExplorerApp, ExplorerOptions};
 use fivefold::render::view::ColorBy;
 use fivefold::scene::DEFAULT_SCENE;
 use std::time::Duration;
@@ -113,7 +113,7 @@ fn run_frame(ctx: &egui::Context, app: &mut ExplorerApp) {
 /// A window on `scene`, stepped until `ready` holds for it.
 fn app_until(
     scene: String,
-    args: &GuiArgs,
+    args: &ExplorerOptions,
     ready: impl Fn(&ExplorerApp) -> bool,
 ) -> (egui::Context, ExplorerApp) {
     let mut app = ExplorerApp::new(scene, "default.toml".into(), args, None);
@@ -128,9 +128,9 @@ fn app_until(
 }
 
 fn paused_app() -> (egui::Context, ExplorerApp) {
-    let args = GuiArgs {
+    let args = ExplorerOptions {
         paused: true,
-        ..GuiArgs::default()
+        ..ExplorerOptions::default()
     };
     app_until(DEFAULT_SCENE.into(), &args, |app| app.frame.is_some())
 }
@@ -219,7 +219,7 @@ fn run_for_runs_its_steps_pauses_and_reports_them() {
 
 #[test]
 fn shared_tessellation_values_follow_grain_ids() {
-    use fivefold::app::sim_thread::GrainCells;
+    use fivefold::app::sim::GrainCells;
     use fivefold::render::view::cell_values;
     let sim = paused_sim();
     let f = sim.wait_for(T, |_| true).unwrap();
@@ -277,9 +277,9 @@ fn adoptions(app: &mut ExplorerApp, ctx: &egui::Context, seconds: f64) -> usize 
 
 #[test]
 fn running_view_keeps_to_the_cpu_budget() {
-    let args = GuiArgs {
+    let args = ExplorerOptions {
         steps_per_frame: Some(5),
-        ..GuiArgs::default()
+        ..ExplorerOptions::default()
     };
     // Sheared ten times as far: it cannot finish within the test on a fast machine.
     let long = DEFAULT_SCENE.replace("strain = 2.0 ", "strain = 20.0 ");
@@ -336,10 +336,10 @@ fn window_cpu_flag_takes_a_share_and_names_bad_ones() {
         assert!(e.contains("--window-cpu") && e.contains(bad), "{bad}: {e}");
     }
     // The share reaches the budget.
-    let args = GuiArgs {
+    let args = ExplorerOptions {
         paused: true,
         window_cpu: Some(5.0),
-        ..GuiArgs::default()
+        ..ExplorerOptions::default()
     };
     let app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
     assert!((app.budget.share - 0.05).abs() < 1e-6);

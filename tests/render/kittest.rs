@@ -5,7 +5,7 @@
 use egui_kittest::kittest::Queryable;
 use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
 use egui_kittest::{Harness, HarnessBuilder};
-use fivefold::app::{ExplorerApp, GuiArgs};
+use fivefold::app::{ExplorerApp, ExplorerOptions};
 use fivefold::scene::DEFAULT_SCENE;
 use std::time::{Duration, Instant};
 
@@ -16,9 +16,9 @@ fn harness() -> Harness<'static, ExplorerApp> {
         default_wgpu_setup(),
         egui_wgpu::RendererOptions::PREDICTABLE,
     );
-    let args = GuiArgs {
+    let args = ExplorerOptions {
         paused: true,
-        ..GuiArgs::default()
+        ..ExplorerOptions::default()
     };
     let app = ExplorerApp::new(DEFAULT_SCENE.into(), "default.toml".into(), &args, None);
     let view_rs = rs.clone();

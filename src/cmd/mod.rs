@@ -1,0 +1,4 @@
+//! The command line's subcommands, one file each.
+
+#[cfg(feature = "gui")]
+pub mod gui;
