@@ -11,6 +11,7 @@ pub mod convergence;
 pub mod cputime;
 pub mod dem;
 pub mod io;
+pub mod observe;
 #[cfg(feature = "rerun")]
 pub mod record;
 #[cfg(feature = "render")]

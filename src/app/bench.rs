@@ -205,7 +205,7 @@ impl ExplorerApp {
     }
 
     fn orbit_frame(&mut self, b: &mut Bench, f: &Arc<SimFrame>) -> Next {
-        let finished = f.stage == "finished";
+        let finished = f.stage.is_none();
         match b.start {
             None if f.running => {
                 b.start = Some((Instant::now(), self.sim.steps_run()));

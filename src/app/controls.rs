@@ -4,6 +4,7 @@
 use super::sim::SimCommand;
 use super::{ExplorerApp, percent};
 use crate::render::ColorMap;
+use crate::run::StageKind;
 use crate::render::view::ColorBy;
 use egui::Color32;
 use std::path::PathBuf;
@@ -47,7 +48,7 @@ impl ExplorerApp {
             Some(f) => (
                 f.running,
                 f.snapshot.step,
-                f.stage,
+                f.stage.map_or("finished", StageKind::name),
                 f.strain,
                 f.steps_per_s,
                 f.scene_name.clone(),

@@ -3,7 +3,7 @@
 
 use super::ExplorerApp;
 use crate::analysis::grain::Slab as FlowSlab;
-use crate::run::SeriesRow;
+use crate::observe::SeriesRow;
 use crate::snapshot::Snapshot;
 use egui_plot::{Line, Plot};
 
