@@ -4,8 +4,8 @@
 use super::sim::SimCommand;
 use super::{ExplorerApp, percent};
 use crate::render::ColorMap;
-use crate::run::StageKind;
 use crate::render::view::ColorBy;
+use crate::run::StageKind;
 use egui::Color32;
 use std::path::PathBuf;
 
