@@ -4,10 +4,7 @@
 pub mod analysis;
 #[cfg(feature = "gui")]
 pub mod app;
-pub mod bench;
-pub mod cli;
 pub mod cmd;
-pub mod convergence;
 pub mod cputime;
 pub mod dem;
 pub mod io;
@@ -16,8 +13,6 @@ pub mod observe;
 pub mod record;
 #[cfg(feature = "render")]
 pub mod render;
-#[cfg(feature = "render")]
-pub mod render_cmd;
 pub mod run;
 pub mod scene;
 pub mod snapshot;
