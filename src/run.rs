@@ -494,6 +494,13 @@ pub fn resume(path: &Path) -> Result<RunState, checkpoint::CheckpointError> {
     Ok(s)
 }
 
+/// [`resume`] from a checkpoint's bytes (`name` names them in errors).
+pub fn resume_bytes(bytes: &[u8], name: &str) -> Result<RunState, checkpoint::CheckpointError> {
+    let mut s: RunState = checkpoint::decode(bytes, name)?;
+    s.world.after_load();
+    Ok(s)
+}
+
 /// Builds a scene into a fresh run state.
 pub fn start(
     scene: &Scene,
@@ -503,4 +510,45 @@ pub fn start(
     let built = scene.build(file)?;
     let dir = built.out_dir.clone();
     Ok((RunState::new(built, file, text), dir))
+}
+
+/// The explorer's flow: a run whose last stage is shear may go on past its strain target (a
+/// headless run stops there).
+impl RunState {
+    /// Whether the run is in its last stage, a shear, and has reached its strain target.
+    pub fn past_target(&self) -> bool {
+        !self.finished
+            && self.stage + 1 == self.stages.len()
+            && matches!(self.stages[self.stage], Stage::Shear { .. })
+            && self.stage_step >= self.stage_total
+    }
+
+    /// The strain target of the last shear stage, if any.
+    pub fn strain_target(&self) -> Option<f64> {
+        self.stages.iter().rev().find_map(|s| match s {
+            Stage::Shear { strain, .. } => Some(*strain),
+            _ => None,
+        })
+    }
+
+    /// [`advance`](Self::advance), except that past the strain target of a last shear stage
+    /// the run goes on shearing instead of finishing.
+    pub fn advance_on(&mut self) -> Result<bool, RunError> {
+        if !self.past_target() {
+            return self.advance();
+        }
+        self.world.step()?;
+        self.stage_step += 1;
+        Ok(true)
+    }
+
+    /// A run that finished in shear goes back into its shear stage, past the target, so that
+    /// [`advance_on`](Self::advance_on) shears on from where it stopped.
+    pub fn reopen(&mut self) {
+        if self.finished && matches!(self.stages.last(), Some(Stage::Shear { .. })) {
+            self.finished = false;
+            self.stage = self.stages.len() - 1;
+            self.stage_step = self.stage_total;
+        }
+    }
 }

@@ -41,42 +41,67 @@ impl ExplorerApp {
         });
     }
 
-    /// Scene, stage, step and speed, and Run/Pause, Step, Reset; returns whether parameter
-    /// changes wait for a reset.
-    fn run_status(&mut self, ui: &mut egui::Ui) -> bool {
-        let (running, step, stage, strain, sps, name, pending) = match &self.frame {
-            Some(f) => (
-                f.running,
-                f.snapshot.step,
-                f.stage.map_or("finished", StageKind::name),
-                f.strain,
-                f.steps_per_s,
-                f.scene_name.clone(),
-                f.pending_reset,
-            ),
-            None => (false, 0, "starting", 0.0, 0.0, String::new(), false),
+    /// Scene and stage (with the strain target once passed), step and strain: the panel's
+    /// status.
+    pub fn status_line(&self) -> String {
+        let Some(f) = &self.frame else {
+            return "scene : starting\nstep 0   γ 0.000".into();
         };
-        ui.label(format!("scene {name}: {stage}"));
-        ui.label(format!("step {step}   γ {strain:.3}"));
+        let stage = match (f.stage, f.past_target, f.strain_target) {
+            (Some(StageKind::Shear), true, Some(t)) => {
+                format!("shear, past the target γ = {t} (a headless run stops there)")
+            }
+            (stage, ..) => stage.map_or("finished", StageKind::name).to_string(),
+        };
+        format!(
+            "scene {}: {stage}\nstep {}   γ {:.3}",
+            f.scene_name, f.snapshot.step, f.strain
+        )
+    }
+
+    /// Status, speed, and Run/Pause, Step, the resets; returns whether parameter changes wait
+    /// for a reset.
+    fn run_status(&mut self, ui: &mut egui::Ui) -> bool {
+        let (running, sps, pending, to_state) = match &self.frame {
+            Some(f) => (f.running, f.steps_per_s, f.pending_reset, f.resets_to_state),
+            None => (false, 0.0, false, false),
+        };
+        let status = self.status_line();
+        for line in status.lines() {
+            ui.label(line);
+        }
         ui.label(format!(
             "{sps:.0} steps/s   window {:.1} frames/s",
             self.fps.2
         ));
         ui.horizontal(|ui| {
             if running {
-                if ui.button("Pause").clicked() {
+                if ui.button("Pause").on_hover_text("space").clicked() {
                     self.send(SimCommand::Pause);
                 }
-            } else if ui.button("Run").clicked() {
+            } else if ui.button("Run").on_hover_text("space").clicked() {
                 self.send(SimCommand::Run);
             }
-            if ui.button("Step").clicked() {
+            if ui.button("Step").on_hover_text("S").clicked() {
                 self.send(SimCommand::Step);
             }
-            if ui.button("Reset").clicked() {
+            let hint = if to_state {
+                "Back to the state the window opened on"
+            } else {
+                "Back to the scene's loose start"
+            };
+            if ui.button("Reset").on_hover_text(hint).clicked() {
                 self.send(SimCommand::Reset);
             }
         });
+        if to_state
+            && ui
+                .button("Reset to loose start")
+                .on_hover_text("The scene built afresh: its compaction from the loose grains first")
+                .clicked()
+        {
+            self.send(SimCommand::ResetLoose);
+        }
         pending
     }
 

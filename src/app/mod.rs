@@ -16,12 +16,15 @@ mod blit;
 pub mod budget;
 mod controls;
 mod inspector;
+mod keys;
 mod picture;
 mod plots;
 pub mod sim;
+pub mod start;
 mod view;
 
 pub use inspector::inspector_lines;
+pub use keys::KEYS;
 pub use plots::vy_profile;
 
 use crate::render::view::{ColorBy, ViewData, ViewOptions};
@@ -31,7 +34,7 @@ use anyhow::Result;
 use bench::Bench;
 use budget::CpuBudget;
 use egui::{Color32, Vec2};
-use sim::{Param, SimCommand, SimFrame, SimHandle};
+use sim::{Param, SimCommand, SimFrame, SimHandle, SimStart};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -52,6 +55,8 @@ pub struct ExplorerOptions {
     pub window_cpu: Option<f32>,
     /// Start with the controls and plots hidden.
     pub hide_panels: bool,
+    /// Report the panel's status line (scene, stage, step, strain) this often, in seconds.
+    pub status_every: Option<f64>,
 }
 
 /// Where the explorer's lines of text go (the window benchmark's figures): the command that
@@ -70,13 +75,8 @@ pub fn display_available() -> bool {
         .any(|k| std::env::var_os(k).is_some_and(|v| !v.is_empty()))
 }
 
-/// Opens the explorer window on a scene (its text and file name) and returns when it closes.
-pub fn open_window(
-    scene_text: String,
-    file: String,
-    options: ExplorerOptions,
-    report: Report,
-) -> Result<()> {
+/// Opens the explorer window on `start` and returns when it closes.
+pub fn open_window(start: SimStart, options: ExplorerOptions, report: Report) -> Result<()> {
     let native = eframe::NativeOptions {
         renderer: eframe::Renderer::Wgpu,
         // egui's dithering against banding costs 1 ms a frame on a software rasterizer, and
@@ -93,8 +93,7 @@ pub fn open_window(
         Box::new(move |cc| {
             let ctx = cc.egui_ctx.clone();
             let notify: Box<dyn Fn() + Send> = Box::new(move || ctx.request_repaint());
-            let app =
-                ExplorerApp::new(scene_text, file, &options, Some(notify)).with_report(report);
+            let app = ExplorerApp::with_start(start, &options, Some(notify)).with_report(report);
             Ok(Box::new(app))
         }),
     )
@@ -167,20 +166,38 @@ pub struct ExplorerApp {
     fps: (Instant, u64, f64),
     bench: Option<Bench>,
     report: Report,
+    /// The list of keys is shown (`?`).
+    pub key_list: bool,
+    /// Status lines reported every this often, and when the last one was.
+    status_every: Option<(Duration, Instant)>,
     screenshot_renderer: Option<crate::render::Renderer>,
 }
 
 impl ExplorerApp {
+    /// A window on a scene (its text and the file name it goes by), from its loose start.
     pub fn new(
         scene_text: String,
         file: String,
         options: &ExplorerOptions,
         notify: Option<Box<dyn Fn() + Send>>,
     ) -> ExplorerApp {
+        let start = SimStart::Scene {
+            text: scene_text,
+            file,
+        };
+        ExplorerApp::with_start(start, options, notify)
+    }
+
+    /// A window on `start` (a scene, or a saved state).
+    pub fn with_start(
+        start: SimStart,
+        options: &ExplorerOptions,
+        notify: Option<Box<dyn Fn() + Send>>,
+    ) -> ExplorerApp {
         // The benchmark starts the simulation itself once the window draws, so that it times
         // the same stretch of the scene as the headless reference (which starts at step 0).
         let running = !options.paused && options.bench_seconds.is_none();
-        let sim = SimHandle::spawn(scene_text, file, running, notify);
+        let sim = SimHandle::spawn_from(start, running, notify);
         let spf = options.steps_per_frame.unwrap_or(20).max(1);
         sim.send(SimCommand::StepsPerFrame(spf));
         ExplorerApp {
@@ -234,6 +251,10 @@ impl ExplorerApp {
             fps: (Instant::now(), 0, 0.0),
             bench: options.bench_seconds.map(Bench::new),
             report: Box::new(|_| {}),
+            key_list: false,
+            status_every: options
+                .status_every
+                .map(|s| (Duration::from_secs_f64(s.max(0.05)), Instant::now())),
             camera_moved_at: Instant::now() - INTERACTIVE,
             software: false,
             screenshot_renderer: None,
@@ -353,7 +374,9 @@ impl ExplorerApp {
         let bench_idle = self.bench_frame(ui.ctx());
         self.keys(ui);
         self.panels_and_view(ui, gpu);
+        self.key_list_overlay(ui.ctx());
         self.error_window(ui.ctx());
+        self.report_status();
         self.meter_budget(ui, bench_idle);
         if !bench_idle {
             self.schedule_repaint(ui.ctx());
@@ -378,11 +401,19 @@ impl ExplorerApp {
         }
     }
 
-    /// The keyboard, unless a text field has it.
-    fn keys(&mut self, ui: &egui::Ui) {
-        if !ui.ctx().egui_wants_keyboard_input() && ui.input(|i| i.key_pressed(egui::Key::H)) {
-            self.panels = !self.panels;
+    /// The panel's status line through the report, once a `status_every`.
+    fn report_status(&mut self) {
+        let Some((every, last)) = self.status_every else {
+            return;
+        };
+        if last.elapsed() < every || self.frame.is_none() {
+            return;
         }
+        self.status_every = Some((every, Instant::now()));
+        (self.report)(&format!(
+            "status: {}",
+            self.status_line().replace('\n', "   ")
+        ));
     }
 
     /// Side panel, bottom panel and the 3-D view in what is left.
@@ -445,6 +476,9 @@ impl ExplorerApp {
         if self.camera_moving() {
             // Back to full resolution once the camera rests.
             ctx.request_repaint_after(INTERACTIVE);
+        }
+        if let Some((every, _)) = self.status_every {
+            ctx.request_repaint_after(every);
         }
     }
 }

@@ -5,7 +5,10 @@ use super::ExplorerApp;
 use crate::analysis::grain::Slab as FlowSlab;
 use crate::observe::SeriesRow;
 use crate::snapshot::Snapshot;
-use egui_plot::{Line, Plot};
+use egui_plot::{Line, Plot, VLine};
+
+/// The colour of the marks of parameter changes on the time plots.
+const MARK: egui::Color32 = egui::Color32::from_rgb(255, 190, 60);
 
 /// A plot is a few hundred pixels wide: more points than that only cost frame time.
 const PLOT_POINTS: usize = 1000;
@@ -44,10 +47,17 @@ impl ExplorerApp {
                 } else {
                     pts
                 };
+                let marks = if k < 4 { &f.series.marks[..] } else { &[] };
                 Plot::new(("plot", k))
                     .height(h)
                     .x_axis_label(xl)
-                    .show(ui, |p| p.line(Line::new(title, pts)));
+                    .show(ui, |p| {
+                        p.line(Line::new(title, pts));
+                        // Live parameter changes: a line at the moment, named in its tooltip.
+                        for m in marks {
+                            p.vline(VLine::new(m.label.clone(), m.time).color(MARK));
+                        }
+                    });
             }
         });
     }

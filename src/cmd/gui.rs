@@ -1,10 +1,14 @@
 //! `fivefold gui`: the interactive explorer's flags, turned into the app's
-//! [`ExplorerOptions`], and the headless benchmark's figures printed.
+//! [`ExplorerOptions`] and its start; the headless benchmark's figures printed; the default
+//! scene's compacted start made again (`--write-compacted`).
 
+use crate::app::sim::SimStart;
+use crate::app::start::{DEFAULT_FILE, compacted_default, write_compacted};
 use crate::app::{self, ExplorerOptions};
 use crate::render::view::ColorBy;
+use crate::run;
 use crate::scene::DEFAULT_SCENE;
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug, Clone, Default)]
@@ -36,6 +40,21 @@ pub struct GuiArgs {
     /// Start with the controls and plots hidden (the H key or the view's button shows them).
     #[arg(long)]
     pub hide_panels: bool,
+    /// Open on the checkpoint of a run folder (its `checkpoint.bin`, with the scene it holds)
+    /// instead of a scene's loose start.
+    #[arg(long, value_name = "DIR", conflicts_with = "scene")]
+    pub resume: Option<PathBuf>,
+    /// Open on the scene's loose start (compaction first), not on the default scene's
+    /// compacted state.
+    #[arg(long)]
+    pub loose: bool,
+    /// No window: run the scene (default: the default scene) until its compaction ends and
+    /// save that state into DIR as a run folder (how `assets/default-compacted` is made).
+    #[arg(long, value_name = "DIR")]
+    pub write_compacted: Option<PathBuf>,
+    /// Print the panel's status (scene, stage, step, strain) every this many seconds.
+    #[arg(long, value_name = "SECONDS")]
+    pub status_every: Option<f64>,
 }
 
 impl GuiArgs {
@@ -49,6 +68,7 @@ impl GuiArgs {
             pictures_per_s: self.pictures_per_s,
             window_cpu: self.window_cpu,
             hide_panels: self.hide_panels,
+            status_every: self.status_every,
         }
     }
 }
@@ -69,13 +89,40 @@ fn scene_source(args: &GuiArgs) -> Result<(String, String)> {
             std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?,
             p.display().to_string(),
         ),
-        None => (DEFAULT_SCENE.to_string(), "default.toml (embedded)".into()),
+        None => (DEFAULT_SCENE.to_string(), DEFAULT_FILE.into()),
     })
 }
 
-/// Opens the explorer (or runs the headless benchmark).
+/// What the window opens on: a checkpoint (`--resume`), the default scene's compacted state
+/// (no scene given), or a scene's loose start.
+fn window_start(args: &GuiArgs, text: String, file: String) -> Result<SimStart> {
+    if let Some(dir) = &args.resume {
+        let state = run::resume(&run::checkpoint_path(dir))
+            .with_context(|| format!("--resume {}", dir.display()))?;
+        return Ok(SimStart::State(Box::new(state)));
+    }
+    if args.scene.is_none() && !args.loose && args.bench_seconds.is_none() {
+        match compacted_default() {
+            Ok(state) => return Ok(SimStart::State(Box::new(state))),
+            Err(e) => eprintln!("starting loose: {e:#}"),
+        }
+    }
+    Ok(SimStart::Scene { text, file })
+}
+
+/// Opens the explorer (or runs the headless benchmark, or writes a compacted state).
 pub fn run(args: GuiArgs) -> Result<()> {
     let (text, file) = scene_source(&args)?;
+    if let Some(dir) = &args.write_compacted {
+        let state = write_compacted(&text, &file, dir)?;
+        println!(
+            "{}: compacted after {} steps (t = {:.4} s)",
+            run::checkpoint_path(dir).display(),
+            state.world.step,
+            state.world.time
+        );
+        return Ok(());
+    }
     if args.headless {
         let secs = args.bench_seconds.unwrap_or(10.0);
         let r = app::bench::headless(text, file, secs, args.steps_per_frame)?;
@@ -92,10 +139,6 @@ pub fn run(args: GuiArgs) -> Result<()> {
     if !app::display_available() {
         bail!("no display: DISPLAY and WAYLAND_DISPLAY are unset");
     }
-    app::open_window(
-        text,
-        file,
-        args.options(),
-        Box::new(|line| println!("{line}")),
-    )
+    let start = window_start(&args, text, file)?;
+    app::open_window(start, args.options(), Box::new(|line| println!("{line}")))
 }

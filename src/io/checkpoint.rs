@@ -34,6 +34,16 @@ pub fn load<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Checkpoint
         file: file.clone(),
         source,
     })?;
+    decode(&bytes, &file)
+}
+
+/// A checkpoint's bytes (read from a file, or embedded in the program); `file` names them in
+/// errors.
+pub fn decode<T: serde::de::DeserializeOwned>(
+    bytes: &[u8],
+    file: &str,
+) -> Result<T, CheckpointError> {
+    let file = file.to_string();
     if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
         return Err(CheckpointError::Magic { file });
     }

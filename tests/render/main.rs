@@ -4,6 +4,8 @@
 #[cfg(feature = "gui")]
 mod app;
 mod common;
+#[cfg(feature = "gui")]
+mod flow;
 mod frame;
 #[cfg(feature = "gui")]
 mod kittest;

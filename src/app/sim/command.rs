@@ -89,14 +89,19 @@ pub enum SimCommand {
     Step,
     /// Steps between published snapshots while running.
     StepsPerFrame(u32),
-    /// Rebuild the current scene (with the parameter changes made so far).
+    /// Back to where the window started: its saved state (then live parameter changes are
+    /// applied to it again), or the scene's loose start (with the parameter changes made so
+    /// far).
     Reset,
+    /// Rebuild the current scene from its loose start (compaction first).
+    ResetLoose,
     /// Load a scene file and rebuild.
     Load(PathBuf),
     SetParam(Param, f64),
     /// Steps between tessellations for the mean-LFFS series (0: none).
     TessEvery(u64),
-    /// Runs `steps` steps (fewer if the scene ends first), then pauses and publishes how long
+    /// Runs `steps` steps (fewer if the scene ends first: a `RunFor` stops at the strain
+    /// target, as a headless run does), then pauses and publishes how long
     /// they took under `id` (the window benchmark's passes).
     RunFor {
         steps: u64,

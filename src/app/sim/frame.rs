@@ -17,6 +17,17 @@ pub struct Series {
     pub lffs: SharedLog<[f64; 2]>,
     /// Latest LFFS profile: (height above the bottom plate in d, mean LFFS).
     pub lffs_profile: Vec<[f64; 2]>,
+    /// Live parameter changes, marked on the time plots.
+    pub marks: Vec<Mark>,
+}
+
+/// A live parameter change: when it was made, and what it set.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Mark {
+    /// Simulated time, s.
+    pub time: f64,
+    /// E.g. "P (Pa) = 20000".
+    pub label: String,
 }
 
 /// The simulation's latest tessellation, by grain id. While the simulation runs the window
@@ -79,6 +90,13 @@ pub struct SimFrame {
     /// The stage being run; `None` once the run is finished.
     pub stage: Option<StageKind>,
     pub strain: f64,
+    /// The strain target of the scene's last shear stage (where a headless run stops).
+    pub strain_target: Option<f64>,
+    /// The shear has gone past its strain target and goes on (the explorer's flow).
+    pub past_target: bool,
+    /// Reset comes back to a saved state (a checkpoint or the compacted default), not to the
+    /// scene's loose start.
+    pub resets_to_state: bool,
     /// Simulation speed over the last second of running, steps/s.
     pub steps_per_s: f64,
     pub steps_per_frame: u32,

@@ -10,9 +10,11 @@ mod worker;
 use worker::Sim;
 
 pub use command::{Param, SimCommand};
+pub use frame::Mark;
 pub use frame::{GrainCells, Series, SimFrame};
 pub use sync::{Latest, SharedLog};
 
+use crate::run::RunState;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{Sender, channel};
@@ -73,12 +75,35 @@ pub(super) struct Links {
     pub wanted: Arc<AtomicBool>,
 }
 
+/// What the simulation starts from.
+#[derive(Clone, Debug)]
+pub enum SimStart {
+    /// A scene (its text and the file name it goes by), built from its loose start.
+    Scene { text: String, file: String },
+    /// A saved run state (a checkpoint, or the default scene's compacted state): the window
+    /// opens on it, and Reset comes back to it.
+    State(Box<RunState>),
+}
+
 impl SimHandle {
-    /// Starts the thread on `scene` (text and file name for the run state); `notify` is called
-    /// after each publication (e.g. to request a repaint).
+    /// Starts the thread on `scene` (text and file name for the run state) from its loose
+    /// start; `notify` is called after each publication (e.g. to request a repaint).
     pub fn spawn(
         scene_text: String,
         file: String,
+        running: bool,
+        notify: Option<Box<dyn Fn() + Send>>,
+    ) -> SimHandle {
+        let start = SimStart::Scene {
+            text: scene_text,
+            file,
+        };
+        SimHandle::spawn_from(start, running, notify)
+    }
+
+    /// Starts the thread on `start`; `notify` is called after each publication.
+    pub fn spawn_from(
+        start: SimStart,
         running: bool,
         notify: Option<Box<dyn Fn() + Send>>,
     ) -> SimHandle {
@@ -99,7 +124,7 @@ impl SimHandle {
         let thread = std::thread::Builder::new()
             .name("fivefold-sim".into())
             .spawn(move || {
-                in_own_pool(move || Sim::new(scene_text, file, running, links).serve(rx));
+                in_own_pool(move || Sim::new(start, running, links).serve(rx));
                 a2.store(false, Ordering::SeqCst);
             })
             .expect("spawning the simulation thread");

@@ -3,9 +3,9 @@
 //! publishes the newest [`SimFrame`]. Errors and panics of a step are caught and shown in the
 //! published frame; the loop keeps serving commands (a reset or a new scene recovers).
 
-use super::Links;
 use super::command::{Param, SimCommand};
-use super::frame::{GrainCells, Series, SimFrame};
+use super::frame::{GrainCells, Mark, Series, SimFrame};
+use super::{Links, SimStart};
 use crate::analysis::grain::Slab as FlowSlab;
 use crate::run::RunState;
 use crate::scene::{DEFAULT_SCENE, Scene};
@@ -40,6 +40,11 @@ pub(super) struct Sim {
     /// An open `RunFor`: id, first step, step to stop at, start.
     run_for: Option<(u32, u64, u64, Instant)>,
     ran_for: Option<(u32, u64, Duration)>,
+    /// The saved state the window started on (Reset comes back to it), while the scene still
+    /// matches it.
+    start: Option<Box<RunState>>,
+    /// Live parameter changes since the start, applied again at a reset to `start`.
+    live: Vec<(Param, f64)>,
 }
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
@@ -53,7 +58,11 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 }
 
 impl Sim {
-    pub(super) fn new(scene_text: String, file: String, running: bool, links: Links) -> Sim {
+    pub(super) fn new(start: SimStart, running: bool, links: Links) -> Sim {
+        let (scene_text, file, saved) = match start {
+            SimStart::Scene { text, file } => (text, file, None),
+            SimStart::State(s) => (s.scene_text.clone(), s.scene_file.clone(), Some(s)),
+        };
         let (scene, error) = match Scene::parse(&scene_text, &file) {
             Ok(s) => (s, None),
             Err(e) => (
@@ -80,11 +89,39 @@ impl Sim {
             cells: None,
             run_for: None,
             ran_for: None,
+            start: None,
+            live: vec![],
         };
-        sim.rebuild();
+        // A saved state whose scene does not read is not used (the error says why).
+        sim.start = saved.filter(|_| sim.error.is_none());
+        sim.reset();
         sim
     }
 
+    /// Back to the saved start, when there is one, else to the scene's loose start.
+    fn reset(&mut self) {
+        let Some(start) = self.start.as_deref() else {
+            self.rebuild();
+            return;
+        };
+        let mut state = start.clone();
+        state.reopen();
+        for &(p, v) in &self.live {
+            apply_live(&mut state, p, v);
+        }
+        self.run_for = None;
+        self.cells = None;
+        self.pending_reset = false;
+        self.series = Series::default();
+        for r in &state.series {
+            self.series.rows.push(*r);
+        }
+        self.state = Some(state);
+        self.tessellate();
+        self.publish(true);
+    }
+
+    /// The scene built afresh: its loose start.
     fn rebuild(&mut self) {
         self.run_for = None;
         self.series = Series::default();
@@ -146,6 +183,10 @@ impl Sim {
             SimCommand::StepsPerFrame(n) => self.steps_per_frame = n.max(1),
             SimCommand::Reset => {
                 self.error = None;
+                self.reset();
+            }
+            SimCommand::ResetLoose => {
+                self.error = None;
                 self.rebuild();
             }
             SimCommand::Load(path) => self.load(&path),
@@ -170,6 +211,7 @@ impl Sim {
                     .map_err(|e| e.to_string())
             }) {
             Ok((s, t, f)) => {
+                self.start = None;
                 self.scene = s;
                 self.scene_text = t;
                 self.file = f;
@@ -185,9 +227,16 @@ impl Sim {
         p.set(&mut self.scene, v);
         self.scene_text = toml::to_string(&self.scene).unwrap_or_default();
         if p.needs_reset() {
+            // The saved start is of the scene as it was: a reset builds the new one.
+            self.start = None;
             self.pending_reset = true;
         } else if let Some(st) = self.state.as_mut() {
             apply_live(st, p, v);
+            self.live.push((p, v));
+            self.series.marks.push(Mark {
+                time: st.world.time,
+                label: format!("{} = {v}", p.label()),
+            });
         }
     }
 
@@ -219,12 +268,18 @@ impl Sim {
         let mut rows = Vec::new();
         let mut want_tess = false;
         let inject = std::mem::take(&mut self.inject_panic);
+        // The window's flow goes on past the strain target; a benchmark pass stops there.
+        let on = self.run_for.is_none();
         let result = std::panic::catch_unwind(AssertUnwindSafe(|| {
             if inject {
                 panic!("injected fault in the simulation thread");
             }
             for _ in 0..n {
-                let going = state.advance()?;
+                let going = if on {
+                    state.advance_on()?
+                } else {
+                    state.advance()?
+                };
                 let step = state.world.step;
                 if step.is_multiple_of(50) {
                     rows.push(state.row());
@@ -330,6 +385,9 @@ impl Sim {
             error: self.error.clone(),
             stage,
             strain: state.strain(),
+            strain_target: state.strain_target(),
+            past_target: state.past_target(),
+            resets_to_state: self.start.is_some(),
             steps_per_s: self.steps_per_s,
             steps_per_frame: self.steps_per_frame,
             scene_name: self.scene.name.clone(),
