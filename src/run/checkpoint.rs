@@ -24,3 +24,10 @@ pub fn resume(path: &Path) -> Result<RunState, checkpoint::CheckpointError> {
     s.world.after_load();
     Ok(s)
 }
+
+/// [`resume`] from a checkpoint's bytes (`name` names them in errors).
+pub fn resume_bytes(bytes: &[u8], name: &str) -> Result<RunState, checkpoint::CheckpointError> {
+    let mut s: RunState = checkpoint::decode(bytes, name)?;
+    s.world.after_load();
+    Ok(s)
+}

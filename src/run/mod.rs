@@ -4,17 +4,19 @@
 //! - [`state`]: [`RunState`], everything a checkpoint holds, and its methods for the app;
 //! - [`stages`]: entering a stage and advancing one step of it;
 //! - [`driver`]: the loop, its [`OutputPlan`] and the [`RunObserver`] hook for commands;
-//! - [`checkpoint`]: writing and resuming.
+//! - [`checkpoint`]: writing and resuming;
+//! - `flow`: the explorer's shear past the strain target.
 
 mod checkpoint;
 mod driver;
+mod flow;
 mod stages;
 mod state;
 
 pub use crate::observe::{
     SeriesRow, StageKind, SteadyState, coordination, observe, series_header, steady_state,
 };
-pub use checkpoint::{checkpoint_path, resume, write_checkpoint};
+pub use checkpoint::{checkpoint_path, resume, resume_bytes, write_checkpoint};
 pub use driver::{OnStep, OutputPlan, RunObserver, Stopping, drive, drive_observed};
 pub use state::RunState;
 
