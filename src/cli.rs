@@ -100,6 +100,23 @@ pub struct RunArgs {
     #[cfg(feature = "rerun")]
     #[arg(long)]
     pub rerun_no_networks: bool,
+    /// Stream the run live to a Rerun viewer or proxy over gRPC
+    /// (rerun+http://HOST:PORT/proxy; without URL the SDK's default, rerun+http://127.0.0.1:9876/proxy).
+    /// Combines with --rerun FILE.rrd.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "URL", num_args = 0..=1, value_parser = parse_rerun_url,
+          conflicts_with = "rerun_spawn")]
+    pub rerun_connect: Option<Option<String>>,
+    /// Start a local Rerun viewer listening on PORT (default 9876), or use the one already
+    /// there, and stream the run to it live. Combines with --rerun FILE.rrd.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "PORT", num_args = 0..=1)]
+    pub rerun_spawn: Option<Option<u16>>,
+    /// Memory limit of the live stream's queue in MiB: beyond 3/4 of it whole frames are left
+    /// out of the live stream (never out of the file) until the viewer catches up.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "MIB", default_value_t = 256)]
+    pub rerun_buffer_mb: u64,
     /// Also write a PNG picture (LFFS) into `<out>/frames` every this many steps.
     #[cfg(feature = "render")]
     #[arg(long)]
@@ -360,9 +377,38 @@ pub fn cmd_tessellate(a: &TessellateArgs) -> Result<()> {
     Ok(())
 }
 
-/// [`run::drive`], recording to the Rerun file of `--rerun` when given. Recording errors stop
-/// the recording (with a warning), not the run; the file is closed and renamed even when the
-/// run fails, so it shows the state up to the failure.
+/// A Rerun proxy URL, checked before the run starts.
+#[cfg(feature = "rerun")]
+fn parse_rerun_url(text: &str) -> Result<String, String> {
+    crate::record::live::resolve_url(Some(text))
+}
+
+/// The live target of `--rerun-connect` / `--rerun-spawn`, if any.
+#[cfg(feature = "rerun")]
+pub fn live_options(
+    connect: Option<&Option<String>>,
+    spawn: Option<&Option<u16>>,
+    buffer_mb: u64,
+) -> Option<crate::record::live::LiveOptions> {
+    use crate::record::live::{LiveOptions, LiveTarget};
+    let target = match (connect, spawn) {
+        (Some(url), _) => LiveTarget::Connect(url.clone()),
+        (None, Some(port)) => LiveTarget::Spawn {
+            port: port.unwrap_or(rerun::DEFAULT_SERVER_PORT),
+        },
+        (None, None) => return None,
+    };
+    Some(LiveOptions {
+        buffer_bytes: buffer_mb.max(1).saturating_mul(1024 * 1024),
+        ..LiveOptions::new(target)
+    })
+}
+
+/// [`run::drive`], recording to the Rerun file of `--rerun` and/or streaming to the viewer of
+/// `--rerun-connect` / `--rerun-spawn` when given. Recording errors stop the recording (with a
+/// warning), not the run; a viewer that cannot be reached or goes away is one line, never a
+/// stop. The file is closed and renamed even when the run fails, so it shows the state up to
+/// the failure.
 #[cfg(feature = "rerun")]
 fn drive_recorded(
     state: &mut RunState,
@@ -370,10 +416,15 @@ fn drive_recorded(
     a: &RunArgs,
     series_every: u64,
 ) -> Result<Result<(), run::RunError>> {
-    use crate::record::{Coloring, RecordOptions, Recorder};
-    let Some(path) = &a.rerun else {
+    use crate::record::{Coloring, RecordOptions, Recorder, live};
+    let live_opts = live_options(
+        a.rerun_connect.as_ref(),
+        a.rerun_spawn.as_ref(),
+        a.rerun_buffer_mb,
+    );
+    if a.rerun.is_none() && live_opts.is_none() {
         return Ok(run::drive(state, plan, a.steps));
-    };
+    }
     let name = a.rerun_color.as_deref().unwrap_or("spin");
     let coloring = Coloring::from_name(name)
         .with_context(|| format!("--rerun-color {name}: expected `spin` or `vy`"))?;
@@ -390,7 +441,26 @@ fn drive_recorded(
             2000
         })
         .max(1);
-    let mut rec = Recorder::create(path)?;
+    let mut rec = match (&a.rerun, &live_opts) {
+        (Some(path), _) => {
+            let mut rec = Recorder::create(path)?;
+            if let Some(o) = &live_opts {
+                eprintln!("{}", rec.add_live(o));
+            }
+            rec
+        }
+        (None, Some(o)) => match live::Live::open(o, None) {
+            Ok((l, ev)) => {
+                eprintln!("{ev}");
+                Recorder::live_only(l)
+            }
+            Err(ev) => {
+                eprintln!("{ev}");
+                return Ok(run::drive(state, plan, a.steps));
+            }
+        },
+        (None, None) => return Ok(run::drive(state, plan, a.steps)),
+    };
     let mut rows = 0usize;
     let mut last_frame = None;
     let mut log = |rec: &mut Recorder, st: &RunState, force: bool| -> Result<()> {
@@ -402,6 +472,9 @@ fn drive_recorded(
         if (force || step.is_multiple_of(every)) && last_frame != Some(step) {
             rec.log_snapshot(&st.snapshot(), &opts)?;
             last_frame = Some(step);
+        }
+        for ev in rec.take_events() {
+            eprintln!("{ev}");
         }
         Ok(())
     };
@@ -416,14 +489,26 @@ fn drive_recorded(
         failed = log(&mut rec, state, true).err();
     }
     let (frames, nrows) = (rec.frames(), rec.rows());
-    let out = rec.finish()?;
+    let url = rec.live().map(|l| l.url().to_string());
+    let done = rec.finish()?;
+    for ev in &done.events {
+        eprintln!("{ev}");
+    }
     if let Some(e) = failed {
         eprintln!("warning: Rerun recording stopped early: {e:#}");
     }
-    eprintln!(
-        "Rerun recording {} ({frames} frames, {nrows} series rows)",
-        out.display()
-    );
+    if let Some(out) = &done.file {
+        eprintln!(
+            "Rerun recording {} ({frames} frames, {nrows} series rows)",
+            out.display()
+        );
+    }
+    if let (Some(url), Some(s)) = (url, done.live) {
+        eprintln!(
+            "Rerun live stream to {url}: {} messages sent, {} frames left out, {} messages dropped",
+            s.sent, s.frames_dropped, s.dropped
+        );
+    }
     Ok(result)
 }
 

@@ -22,6 +22,12 @@
 //! The recording goes to `FILE.tmp` and is renamed to `FILE` by [`Recorder::finish`], after the
 //! file sink has been closed (its footer written). A run that is killed, or a recorder dropped
 //! without `finish`, leaves only `FILE.tmp` behind, never a half-written `FILE`.
+//!
+//! A recorder can also (or only) stream live to a viewer ([`live`]): the same entities and
+//! timelines go to a second stream with the file's recording id. Frames the viewer cannot take
+//! are left out of the live stream only; the file always gets every frame.
+
+pub mod live;
 
 use crate::run::SeriesRow;
 use crate::snapshot::Snapshot;
@@ -78,14 +84,31 @@ impl Default for RecordOptions {
     }
 }
 
-/// An open recording.
+/// An open recording: a file, a live stream, or both.
 pub struct Recorder {
-    rec: Option<RecordingStream>,
-    tmp: PathBuf,
-    path: PathBuf,
+    file: Option<FileOut>,
+    live: Option<live::Live>,
     last_stage: Option<u8>,
     frames: u64,
     rows: u64,
+}
+
+/// The file half of a recording.
+struct FileOut {
+    rec: Option<RecordingStream>,
+    tmp: PathBuf,
+    path: PathBuf,
+}
+
+/// What [`Recorder::finish`] leaves.
+#[derive(Debug, Default)]
+pub struct Finished {
+    /// The recording file, under its final name.
+    pub file: Option<PathBuf>,
+    /// The live stream's counters.
+    pub live: Option<live::LiveStats>,
+    /// Live events not taken before.
+    pub events: Vec<live::LiveEvent>,
 }
 
 /// `FILE.tmp` next to `FILE`.
@@ -148,18 +171,64 @@ impl Recorder {
             .with_context(|| format!("{}: cannot open a Rerun recording", tmp.display()))?;
         rec.log_static("/", &ViewCoordinates::RIGHT_HAND_Z_UP())?;
         Ok(Recorder {
-            rec: Some(rec),
-            tmp,
-            path: path.to_path_buf(),
+            file: Some(FileOut {
+                rec: Some(rec),
+                tmp,
+                path: path.to_path_buf(),
+            }),
+            live: None,
             last_stage: None,
             frames: 0,
             rows: 0,
         })
     }
 
-    /// The final file name.
-    pub fn path(&self) -> &Path {
-        &self.path
+    /// A recorder with only a live stream.
+    pub fn live_only(live: live::Live) -> Recorder {
+        Recorder {
+            file: None,
+            live: Some(live),
+            last_stage: None,
+            frames: 0,
+            rows: 0,
+        }
+    }
+
+    /// Opens a live stream beside the file (with the file's recording id). Without a live
+    /// stream (nothing answers, no viewer to start) the recorder goes on with the file alone;
+    /// the event says what happened either way.
+    pub fn add_live(&mut self, opts: &live::LiveOptions) -> live::LiveEvent {
+        let id = self
+            .file
+            .as_ref()
+            .and_then(|f| f.rec.as_ref())
+            .and_then(|r| r.store_info())
+            .map(|i| i.store_id);
+        match live::Live::open(opts, id.as_ref()) {
+            Ok((l, ev)) => {
+                self.live = Some(l);
+                ev
+            }
+            Err(ev) => ev,
+        }
+    }
+
+    /// The final file name, when recording to a file.
+    pub fn path(&self) -> Option<&Path> {
+        self.file.as_ref().map(|f| f.path.as_path())
+    }
+
+    /// The live stream, if one is open.
+    pub fn live(&self) -> Option<&live::Live> {
+        self.live.as_ref()
+    }
+
+    /// Live events since the last call (none without a live stream).
+    pub fn take_events(&mut self) -> Vec<live::LiveEvent> {
+        self.live
+            .as_ref()
+            .map(|l| l.take_events())
+            .unwrap_or_default()
     }
 
     /// Snapshots logged so far.
@@ -172,20 +241,30 @@ impl Recorder {
         self.rows
     }
 
-    fn stream(&self) -> &RecordingStream {
-        self.rec.as_ref().expect("recorder used after finish")
-    }
-
-    fn set_time(&self, step: u64, time: f64) {
-        let rec = self.stream();
-        rec.set_time_sequence("step", i64::try_from(step).unwrap_or(i64::MAX));
-        rec.set_duration_secs("sim_time", time);
+    /// The streams a message goes to: the file's, and the live one unless it refuses
+    /// (`frame`: a frame, which a congested viewer skips).
+    fn streams(&self, frame: bool) -> Streams<'_> {
+        let mut v = Vec::with_capacity(2);
+        if let Some(r) = self.file.as_ref().and_then(|f| f.rec.as_ref()) {
+            v.push(r);
+        }
+        if let Some(l) = &self.live
+            && let Some(r) = l.stream()
+            && !l.lost()
+            && (!frame || l.accepts_frame())
+        {
+            v.push(r);
+        }
+        Streams(v)
     }
 
     /// Logs one state: grains, plate spheres, force networks and the box.
     pub fn log_snapshot(&mut self, s: &Snapshot, opts: &RecordOptions) -> Result<()> {
-        self.set_time(s.step, s.time);
-        let rec = self.stream();
+        let rec = self.streams(true);
+        if rec.0.is_empty() {
+            return Ok(());
+        }
+        rec.set_time(s.step, s.time);
         let n = s.n_free.min(s.len());
         let d = &s.domain;
 
@@ -335,8 +414,8 @@ impl Recorder {
 
     /// Logs one row of the time series (and a text entry when the stage changes).
     pub fn log_series(&mut self, r: &SeriesRow) -> Result<()> {
-        self.set_time(r.step, r.time);
-        let rec = self.stream();
+        let rec = self.streams(false);
+        rec.set_time(r.step, r.time);
         for (name, v) in [
             ("series/p_wall", r.p_wall),
             ("series/mu_eff", r.mu_eff),
@@ -349,7 +428,8 @@ impl Recorder {
         ] {
             rec.log(name, &Scalars::single(v))?;
         }
-        if self.last_stage != Some(r.stage) {
+        let stage_changed = self.last_stage != Some(r.stage);
+        if stage_changed {
             let name = match r.stage {
                 0 => "compaction",
                 1 => "shear",
@@ -359,38 +439,65 @@ impl Recorder {
                 "log",
                 &TextLog::new(format!("stage {name} at step {}", r.step)),
             )?;
-            self.last_stage = Some(r.stage);
         }
+        self.last_stage = Some(r.stage);
         self.rows += 1;
         Ok(())
     }
 
-    /// Flushes, closes the file (footer included) and renames `FILE.tmp` to `FILE`.
-    pub fn finish(mut self) -> Result<PathBuf> {
-        if let Some(rec) = self.rec.take() {
-            rec.flush_blocking()
-                .with_context(|| format!("{}: flushing the recording", self.tmp.display()))?;
-            // The last handle: dropping it joins the sink thread, which writes the footer and
-            // closes the file.
-            drop(rec);
+    /// Flushes and closes the live stream (within its flush timeout), then the file (footer
+    /// included), and renames `FILE.tmp` to `FILE`.
+    pub fn finish(mut self) -> Result<Finished> {
+        let mut done = Finished::default();
+        if let Some(l) = self.live.take() {
+            let (stats, events) = l.close();
+            done.live = Some(stats);
+            done.events = events;
         }
-        std::fs::rename(&self.tmp, &self.path).with_context(|| {
-            format!(
-                "cannot rename {} to {}",
-                self.tmp.display(),
-                self.path.display()
-            )
-        })?;
-        Ok(self.path.clone())
+        if let Some(f) = self.file.as_mut() {
+            if let Some(rec) = f.rec.take() {
+                rec.flush_blocking()
+                    .with_context(|| format!("{}: flushing the recording", f.tmp.display()))?;
+                // The last handle: dropping it joins the sink thread, which writes the footer
+                // and closes the file.
+                drop(rec);
+            }
+            std::fs::rename(&f.tmp, &f.path).with_context(|| {
+                format!("cannot rename {} to {}", f.tmp.display(), f.path.display())
+            })?;
+            done.file = Some(f.path.clone());
+        }
+        Ok(done)
+    }
+}
+
+/// The streams one message goes to.
+struct Streams<'a>(Vec<&'a RecordingStream>);
+
+impl Streams<'_> {
+    fn set_time(&self, step: u64, time: f64) {
+        for rec in &self.0 {
+            rec.set_time_sequence("step", i64::try_from(step).unwrap_or(i64::MAX));
+            rec.set_duration_secs("sim_time", time);
+        }
+    }
+
+    fn log<AS: ?Sized + rerun::AsComponents>(&self, entity: &str, what: &AS) -> Result<()> {
+        for rec in &self.0 {
+            rec.log(entity, what)?;
+        }
+        Ok(())
     }
 }
 
 impl Drop for Recorder {
     fn drop(&mut self) {
-        if self.rec.is_some() {
+        if let Some(f) = &self.file
+            && f.rec.is_some()
+        {
             eprintln!(
                 "warning: Rerun recording not finished; what was logged is in {}",
-                self.tmp.display()
+                f.tmp.display()
             );
         }
     }

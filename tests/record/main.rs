@@ -14,6 +14,8 @@ use rerun::log::{Chunk, LogMsg};
 use std::collections::BTreeMap;
 use std::path::Path;
 
+mod live;
+
 const A: f64 = 0.01;
 const N: [usize; 3] = [4, 4, 3];
 
@@ -236,8 +238,9 @@ fn recording_round_trip() {
         rec.log_series(r).expect("log series");
     }
     assert_eq!((rec.frames(), rec.rows()), (3, 6));
-    let final_path = rec.finish().expect("finish");
-    assert_eq!(final_path, path);
+    let done = rec.finish().expect("finish");
+    assert_eq!(done.file.as_deref(), Some(path.as_path()));
+    assert!(done.live.is_none() && done.events.is_empty());
     assert!(
         path.exists() && !tmp_path(&path).exists(),
         "renamed on finish"
