@@ -5,153 +5,16 @@
 //! Tests that need the `rerun` executable fail when `CI=true` and it is missing, and skip with a
 //! printed reason elsewhere. All traffic stays on 127.0.0.1.
 
-use super::{EntityLog, read_back, row, snapshot};
+use super::receiver::{Receiver, distinct_steps, free_port, read_back, rerun_exe};
+use super::{row, snapshot};
 use fivefold::record::live::{Live, LiveEvent, LiveOptions, LiveTarget};
 use fivefold::record::{RecordOptions, Recorder};
-use std::collections::BTreeMap;
 use std::io::{BufRead as _, BufReader};
-use std::os::unix::process::CommandExt as _;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 const BIN: &str = env!("CARGO_BIN_EXE_fivefold");
-const VERSION: &str = "0.36.3";
-
-/// The `rerun` executable of the SDK's version, or `None` (with the reason printed) when it is
-/// missing outside CI. Under `CI=true` a missing receiver is a failure, never a silent pass.
-pub fn rerun_exe() -> Option<PathBuf> {
-    let found = Command::new("rerun")
-        .arg("--version")
-        .stdin(Stdio::null())
-        .output();
-    let why = match found {
-        Ok(o) if o.status.success() => {
-            let v = String::from_utf8_lossy(&o.stdout).to_string();
-            if v.contains(&format!(" {VERSION} ")) {
-                return Some(PathBuf::from("rerun"));
-            }
-            format!("`rerun --version` says {:?}, not {VERSION}", v.trim())
-        }
-        Ok(o) => format!("`rerun --version` failed ({})", o.status),
-        Err(e) => format!("no `rerun` executable on PATH ({e})"),
-    };
-    let hint = format!("install it with `pip install rerun-sdk=={VERSION}`");
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true and the Rerun receiver is missing: {why}; {hint}");
-    }
-    eprintln!("skipped: {why}; {hint}");
-    None
-}
-
-/// A free loopback port (bound and released).
-pub fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").expect("bind a loopback port");
-    l.local_addr().unwrap().port()
-}
-
-/// `rerun --bind 127.0.0.1 --port P --save FILE`, in its own process group.
-pub struct Receiver {
-    child: Option<Child>,
-    pub port: u16,
-    pub file: PathBuf,
-}
-
-impl Receiver {
-    pub fn start(exe: &Path, dir: &Path) -> Receiver {
-        let port = free_port();
-        let file = dir.join("received.rrd");
-        let log = std::fs::File::create(dir.join("receiver.log")).unwrap();
-        let child = Command::new(exe)
-            .args(["--bind", "127.0.0.1", "--port", &port.to_string(), "--save"])
-            .arg(&file)
-            .stdin(Stdio::null())
-            .stdout(log.try_clone().unwrap())
-            .stderr(log)
-            .process_group(0)
-            .spawn()
-            .expect("start the Rerun receiver");
-        let r = Receiver {
-            child: Some(child),
-            port,
-            file,
-        };
-        let t0 = Instant::now();
-        while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
-            assert!(
-                t0.elapsed() < Duration::from_secs(30),
-                "the receiver did not listen on 127.0.0.1:{port} within 30 s"
-            );
-            std::thread::sleep(Duration::from_millis(100));
-        }
-        r
-    }
-
-    pub fn url(&self) -> String {
-        format!("rerun+http://127.0.0.1:{}/proxy", self.port)
-    }
-
-    /// Waits until the received file stops growing (at most `within`).
-    pub fn settle(&self, within: Duration) {
-        let t0 = Instant::now();
-        let mut last = (u64::MAX, Instant::now());
-        while t0.elapsed() < within {
-            let len = std::fs::metadata(&self.file).map_or(0, |m| m.len());
-            if len != last.0 {
-                last = (len, Instant::now());
-            } else if len > 0 && last.1.elapsed() > Duration::from_millis(1500) {
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(100));
-        }
-    }
-
-    /// Stops the receiver (SIGINT to its group, SIGKILL after 10 s).
-    pub fn stop(&mut self) {
-        let Some(mut child) = self.child.take() else {
-            return;
-        };
-        let pgid = child.id() as i32;
-        unsafe { libc::kill(-pgid, libc::SIGINT) };
-        let t0 = Instant::now();
-        while child.try_wait().ok().flatten().is_none() {
-            if t0.elapsed() > Duration::from_secs(10) {
-                unsafe { libc::kill(-pgid, libc::SIGKILL) };
-                let _ = child.wait();
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        // The viewer process the launcher started shares the group.
-        unsafe { libc::kill(-pgid, libc::SIGKILL) };
-    }
-
-    /// Waits for the data to land, stops the receiver and reads what it saved.
-    pub fn read(&mut self) -> BTreeMap<String, EntityLog> {
-        self.settle(Duration::from_secs(30));
-        self.stop();
-        read_back(&self.file)
-    }
-}
-
-impl Drop for Receiver {
-    fn drop(&mut self) {
-        if let Some(c) = &self.child {
-            unsafe { libc::kill(-(c.id() as i32), libc::SIGKILL) };
-        }
-        if let Some(mut c) = self.child.take() {
-            let _ = c.wait();
-        }
-    }
-}
-
-/// The number of distinct `step` values an entity was logged at.
-fn distinct_steps(e: &EntityLog) -> usize {
-    let mut s = e.steps.clone();
-    s.sort_unstable();
-    s.dedup();
-    s.len()
-}
 
 /// Rows of `timeseries.csv` (header left out).
 fn csv_rows(dir: &Path) -> usize {

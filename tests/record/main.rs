@@ -8,13 +8,11 @@ use fivefold::record::{Coloring, RecordOptions, Recorder, tmp_path};
 use fivefold::run::SeriesRow;
 use fivefold::snapshot::{Contact, PlateState, Snapshot};
 use glam::DVec3;
-use rerun::external::arrow::array::Array as _;
-use rerun::external::re_log_encoding::DecoderApp;
-use rerun::log::{Chunk, LogMsg};
-use std::collections::BTreeMap;
-use std::path::Path;
 
 mod live;
+mod receiver;
+
+use receiver::read_back;
 
 const A: f64 = 0.01;
 const N: [usize; 3] = [4, 4, 3];
@@ -138,58 +136,6 @@ fn snapshot(step: u64, seed: u64) -> Snapshot {
         ],
         pos,
     }
-}
-
-/// What one entity holds across the file.
-#[derive(Debug, Default)]
-struct EntityLog {
-    /// Instances per row of each component, in row order.
-    counts: BTreeMap<String, Vec<usize>>,
-    /// `step` values of the rows (of the chunks that have that timeline).
-    steps: Vec<i64>,
-    timelines: std::collections::BTreeSet<String>,
-}
-
-fn read_back(path: &Path) -> BTreeMap<String, EntityLog> {
-    let file = std::fs::File::open(path).expect("open rrd");
-    let mut out: BTreeMap<String, EntityLog> = BTreeMap::new();
-    let mut messages = 0;
-    for msg in DecoderApp::decode_lazy(std::io::BufReader::new(file)) {
-        let msg = msg.expect("decode rrd message");
-        messages += 1;
-        let LogMsg::ArrowMsg(_, arrow) = msg else {
-            continue;
-        };
-        let chunk = Chunk::from_arrow_msg(&arrow).expect("chunk from arrow message");
-        let e = out.entry(chunk.entity_path().to_string()).or_default();
-        for (name, col) in chunk.timelines() {
-            e.timelines.insert(name.to_string());
-            if name.as_str() == "step" {
-                e.steps.extend_from_slice(col.times_raw());
-            }
-        }
-        let descs: Vec<_> = chunk
-            .components()
-            .component_descriptors()
-            .cloned()
-            .collect();
-        for d in descs {
-            let arr = chunk
-                .components()
-                .get_array(d.component)
-                .expect("component array");
-            let counts = e.counts.entry(d.component.to_string()).or_default();
-            for row in 0..arr.len() {
-                counts.push(if arr.is_null(row) {
-                    0
-                } else {
-                    arr.value_length(row) as usize
-                });
-            }
-        }
-    }
-    assert!(messages > 0, "{}: no messages", path.display());
-    out
 }
 
 fn row(step: u64, stage: u8) -> SeriesRow {
