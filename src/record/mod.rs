@@ -29,7 +29,7 @@
 
 pub mod live;
 
-use crate::run::SeriesRow;
+use crate::observe::{SeriesRow, StageKind};
 use crate::snapshot::Snapshot;
 use anyhow::{Context, Result};
 use rerun::{
@@ -88,7 +88,7 @@ impl Default for RecordOptions {
 pub struct Recorder {
     file: Option<FileOut>,
     live: Option<live::Live>,
-    last_stage: Option<u8>,
+    last_stage: Option<StageKind>,
     frames: u64,
     rows: u64,
 }
@@ -428,16 +428,10 @@ impl Recorder {
         ] {
             rec.log(name, &Scalars::single(v))?;
         }
-        let stage_changed = self.last_stage != Some(r.stage);
-        if stage_changed {
-            let name = match r.stage {
-                0 => "compaction",
-                1 => "shear",
-                _ => "free",
-            };
+        if self.last_stage != Some(r.stage) {
             rec.log(
                 "log",
-                &TextLog::new(format!("stage {name} at step {}", r.step)),
+                &TextLog::new(format!("stage {} at step {}", r.stage.name(), r.step)),
             )?;
         }
         self.last_stage = Some(r.stage);

@@ -7,6 +7,7 @@
 
 use super::receiver::{Receiver, distinct_steps, free_port, read_back, rerun_exe};
 use super::{row, snapshot};
+use fivefold::observe::StageKind;
 use fivefold::record::live::{Live, LiveEvent, LiveOptions, LiveTarget};
 use fivefold::record::{RecordOptions, Recorder};
 use std::io::{BufRead as _, BufReader};
@@ -368,7 +369,7 @@ fn viewer_that_never_reads_costs_frames_not_time() {
     let frames = 400u64;
     for k in 0..frames {
         rec.log_snapshot(&snapshot(k * 10, k + 1), &opts).unwrap();
-        rec.log_series(&row(k * 10, 1)).unwrap();
+        rec.log_series(&row(k * 10, StageKind::Shear)).unwrap();
         // A run logs between steps, not in a burst: the batcher sends a few frames a message.
         std::thread::sleep(Duration::from_millis(5));
     }
