@@ -15,6 +15,8 @@ impl ExplorerApp {
         self.heading(ui);
         let pending = self.run_status(ui);
         self.rates(ui);
+        #[cfg(feature = "rerun")]
+        self.rerun.ui(ui);
         self.scene_file(ui);
         self.parameters(ui, pending);
         ui.separator();

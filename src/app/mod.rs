@@ -19,6 +19,8 @@ mod inspector;
 mod picture;
 mod plots;
 pub mod sim;
+#[cfg(feature = "rerun")]
+pub mod stream;
 mod view;
 
 pub use inspector::inspector_lines;
@@ -52,6 +54,9 @@ pub struct ExplorerOptions {
     pub window_cpu: Option<f32>,
     /// Start with the controls and plots hidden.
     pub hide_panels: bool,
+    /// Start with the "stream to Rerun" switch on, to this viewer (empty: the SDK's default).
+    #[cfg(feature = "rerun")]
+    pub rerun_connect: Option<String>,
 }
 
 /// Where the explorer's lines of text go (the window benchmark's figures): the command that
@@ -168,6 +173,9 @@ pub struct ExplorerApp {
     bench: Option<Bench>,
     report: Report,
     screenshot_renderer: Option<crate::render::Renderer>,
+    /// The "stream to Rerun" switch and its stream.
+    #[cfg(feature = "rerun")]
+    pub rerun: stream::StreamSwitch,
 }
 
 impl ExplorerApp {
@@ -237,6 +245,8 @@ impl ExplorerApp {
             camera_moved_at: Instant::now() - INTERACTIVE,
             software: false,
             screenshot_renderer: None,
+            #[cfg(feature = "rerun")]
+            rerun: stream::StreamSwitch::new(options.rerun_connect.as_deref()),
         }
     }
 
@@ -345,6 +355,8 @@ impl ExplorerApp {
     /// view. `gpu` is eframe's wgpu state (None: no picture, e.g. in tests).
     pub fn draw(&mut self, ui: &mut egui::Ui, gpu: Option<&egui_wgpu::RenderState>) {
         self.poll();
+        #[cfg(feature = "rerun")]
+        self.sync_rerun();
         self.software =
             gpu.is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
         self.set_feathering(ui.ctx());

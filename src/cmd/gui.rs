@@ -36,6 +36,12 @@ pub struct GuiArgs {
     /// Start with the controls and plots hidden (the H key or the view's button shows them).
     #[arg(long)]
     pub hide_panels: bool,
+    /// Start with the "stream to Rerun" switch on: every picture the view takes goes to the
+    /// Rerun viewer or proxy at URL (rerun+http://HOST:PORT/proxy; without URL the SDK's
+    /// default, rerun+http://127.0.0.1:9876/proxy).
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "URL", num_args = 0..=1, value_parser = super::run::parse_rerun_url)]
+    pub rerun_connect: Option<Option<String>>,
 }
 
 impl GuiArgs {
@@ -49,6 +55,8 @@ impl GuiArgs {
             pictures_per_s: self.pictures_per_s,
             window_cpu: self.window_cpu,
             hide_panels: self.hide_panels,
+            #[cfg(feature = "rerun")]
+            rerun_connect: self.rerun_connect.clone().map(Option::unwrap_or_default),
         }
     }
 }

@@ -168,9 +168,9 @@ pub fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
-/// A Rerun proxy URL, checked before the run starts.
+/// A Rerun proxy URL, checked before the run starts (or the window opens).
 #[cfg(feature = "rerun")]
-fn parse_rerun_url(text: &str) -> Result<String, String> {
+pub(super) fn parse_rerun_url(text: &str) -> Result<String, String> {
     crate::record::live::resolve_url(Some(text))
 }
 

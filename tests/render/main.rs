@@ -7,4 +7,9 @@ mod common;
 mod frame;
 #[cfg(feature = "gui")]
 mod kittest;
+#[cfg(all(feature = "gui", feature = "rerun"))]
+mod kittest_rerun;
+#[cfg(all(feature = "gui", feature = "rerun"))]
+#[path = "../record/receiver.rs"]
+mod receiver;
 mod view;
