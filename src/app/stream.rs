@@ -252,9 +252,7 @@ impl StreamSwitch {
             self.last = None;
             self.stream = Some(RerunStream::start(&self.url));
         }
-        let Some(stream) = self.stream.as_ref() else {
-            return None;
-        };
+        let stream = self.stream.as_ref()?;
         self.state = stream.state();
         let line = self.state.events.last().map(|e| e.to_string());
         if self.state.failed {
@@ -271,7 +269,7 @@ impl StreamSwitch {
             }
             let mut new_rows = Vec::new();
             while let Some(r) = rows.get(self.rows_sent).filter(|r| r.step <= s.step) {
-                new_rows.push(r.clone());
+                new_rows.push(*r);
                 self.rows_sent += 1;
             }
             stream.push(s.clone(), new_rows, opts);
