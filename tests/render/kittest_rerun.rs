@@ -96,3 +96,48 @@ fn kittest_stream_switch_sends_every_picture_to_rerun() {
     );
     assert!(log.contains_key("/box") && log.contains_key("/network/strong"));
 }
+
+#[test]
+fn rerun_connect_flags_of_gui_and_run() {
+    use clap::Parser;
+    use fivefold::cmd::{Cli, Command};
+    let gui = |args: &[&str]| match Cli::try_parse_from(args) {
+        Ok(Cli {
+            command: Some(Command::Gui(g)),
+        }) => Ok(g.options().rerun_connect),
+        Ok(other) => panic!("not the gui: {other:?}"),
+        Err(e) => Err(e.to_string()),
+    };
+    assert_eq!(gui(&["fivefold", "gui"]), Ok(None), "off by default");
+    assert_eq!(
+        gui(&["fivefold", "gui", "--rerun-connect"]),
+        Ok(Some(String::new())),
+        "on, to the SDK's default"
+    );
+    let url = "rerun+http://127.0.0.1:9877/proxy";
+    assert_eq!(
+        gui(&["fivefold", "gui", "--rerun-connect", url]),
+        Ok(Some(url.to_string()))
+    );
+    let e = gui(&["fivefold", "gui", "--rerun-connect", "http://127.0.0.1:1/x"]).unwrap_err();
+    assert!(e.contains("--rerun-connect") && e.contains("proxy"), "{e}");
+
+    let run = |args: &[&str]| match Cli::try_parse_from(args) {
+        Ok(Cli {
+            command: Some(Command::Run(r)),
+        }) => Ok((r.rerun_connect, r.rerun_spawn)),
+        Ok(other) => panic!("not run: {other:?}"),
+        Err(e) => Err(e.to_string()),
+    };
+    assert_eq!(run(&["fivefold", "run"]), Ok((None, None)));
+    assert_eq!(
+        run(&["fivefold", "run", "--rerun-connect"]),
+        Ok((Some(None), None))
+    );
+    assert_eq!(
+        run(&["fivefold", "run", "--rerun-spawn", "9900"]),
+        Ok((None, Some(Some(9900))))
+    );
+    let e = run(&["fivefold", "run", "--rerun-spawn", "--rerun-connect"]).unwrap_err();
+    assert!(e.contains("cannot be used with"), "{e}");
+}
