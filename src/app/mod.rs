@@ -21,6 +21,8 @@ mod picture;
 mod plots;
 pub mod sim;
 pub mod start;
+#[cfg(feature = "rerun")]
+pub mod stream;
 mod view;
 
 pub use inspector::inspector_lines;
@@ -57,6 +59,9 @@ pub struct ExplorerOptions {
     pub hide_panels: bool,
     /// Report the panel's status line (scene, stage, step, strain) this often, in seconds.
     pub status_every: Option<f64>,
+    /// Start with the "stream to Rerun" switch on, to this viewer (empty: the SDK's default).
+    #[cfg(feature = "rerun")]
+    pub rerun_connect: Option<String>,
 }
 
 /// Where the explorer's lines of text go (the window benchmark's figures): the command that
@@ -171,6 +176,9 @@ pub struct ExplorerApp {
     /// Status lines reported every this often, and when the last one was.
     status_every: Option<(Duration, Instant)>,
     screenshot_renderer: Option<crate::render::Renderer>,
+    /// The "stream to Rerun" switch and its stream.
+    #[cfg(feature = "rerun")]
+    pub rerun: stream::StreamSwitch,
 }
 
 impl ExplorerApp {
@@ -258,6 +266,8 @@ impl ExplorerApp {
             camera_moved_at: Instant::now() - INTERACTIVE,
             software: false,
             screenshot_renderer: None,
+            #[cfg(feature = "rerun")]
+            rerun: stream::StreamSwitch::new(options.rerun_connect.as_deref()),
         }
     }
 
@@ -366,6 +376,8 @@ impl ExplorerApp {
     /// view. `gpu` is eframe's wgpu state (None: no picture, e.g. in tests).
     pub fn draw(&mut self, ui: &mut egui::Ui, gpu: Option<&egui_wgpu::RenderState>) {
         self.poll();
+        #[cfg(feature = "rerun")]
+        self.sync_rerun();
         self.software =
             gpu.is_some_and(|rs| rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu);
         self.set_feathering(ui.ctx());

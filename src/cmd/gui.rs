@@ -55,6 +55,12 @@ pub struct GuiArgs {
     /// Print the panel's status (scene, stage, step, strain) every this many seconds.
     #[arg(long, value_name = "SECONDS")]
     pub status_every: Option<f64>,
+    /// Start with the "stream to Rerun" switch on: every picture the view takes goes to the
+    /// Rerun viewer or proxy at URL (rerun+http://HOST:PORT/proxy; without URL the SDK's
+    /// default, rerun+http://127.0.0.1:9876/proxy).
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "URL", num_args = 0..=1, value_parser = super::run::parse_rerun_url)]
+    pub rerun_connect: Option<Option<String>>,
 }
 
 impl GuiArgs {
@@ -69,6 +75,8 @@ impl GuiArgs {
             window_cpu: self.window_cpu,
             hide_panels: self.hide_panels,
             status_every: self.status_every,
+            #[cfg(feature = "rerun")]
+            rerun_connect: self.rerun_connect.clone().map(Option::unwrap_or_default),
         }
     }
 }
