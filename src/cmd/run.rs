@@ -75,21 +75,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         .clone()
         .or_else(|| scene.output.dir.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
-    let mut state: RunState = if a.resume {
-        let cp = run::checkpoint_path(&dir);
-        let s = run::resume(&cp)?;
-        if s.scene_text != text {
-            bail!(
-                "{}: the checkpoint was written by a different scene text than {file}; refusing to mix them",
-                cp.display()
-            );
-        }
-        eprintln!("resuming {} at step {}", cp.display(), s.world.step);
-        s
-    } else {
-        let (s, _) = run::start(&scene, &file, &text)?;
-        s
-    };
+    let mut state = open_state(&a, &scene, &file, &text, &dir)?;
     let w = &state.world;
     eprintln!(
         "{}: {} grains + {} plate spheres, dt = {:.3e} s ({:.2} × T_R), {} thread(s), output in {}",
@@ -137,6 +123,40 @@ pub fn run(a: RunArgs) -> Result<()> {
         let _ = crate::io::atomic_write(&crash, crate::io::dump_text(&state.snapshot()).as_bytes());
         bail!("{e}\n(the state at the failure is in {})", crash.display());
     }
+    let summary = summary(&scene, &state, wall);
+    crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
+    eprint!("{summary}");
+    Ok(())
+}
+
+/// The run state of `--resume` (the output folder's checkpoint, refused when another scene
+/// text wrote it) or a fresh one.
+fn open_state(
+    a: &RunArgs,
+    scene: &Scene,
+    file: &str,
+    text: &str,
+    dir: &std::path::Path,
+) -> Result<RunState> {
+    if a.resume {
+        let cp = run::checkpoint_path(dir);
+        let s = run::resume(&cp)?;
+        if s.scene_text != text {
+            bail!(
+                "{}: the checkpoint was written by a different scene text than {file}; refusing to mix them",
+                cp.display()
+            );
+        }
+        eprintln!("resuming {} at step {}", cp.display(), s.world.step);
+        Ok(s)
+    } else {
+        let (s, _) = run::start(scene, file, text)?;
+        Ok(s)
+    }
+}
+
+/// The text of `summary.txt`: steps, times, speed, compaction and the steady state.
+fn summary(scene: &Scene, state: &RunState, wall: f64) -> String {
     let mut summary = format!(
         "scene {}\nsteps {}\nsimulated time {:.6} s\nwall time {:.2} s\nparticle-steps/s {:.3e}\n",
         scene.name,
@@ -148,15 +168,18 @@ pub fn run(a: RunArgs) -> Result<()> {
     if let Some(c) = state.compaction_steps {
         summary += &format!("compaction steps {c}\n");
     }
-    if let Some(ss) = run::steady_state(&state.series, 0.1) {
+    if let Some(steady) = run::steady_state(&state.series, 0.1) {
         summary += &format!(
             "steady state from strain {:.2}: P_w = {:.4e} ± {:.2e} Pa, mu_eff = {:.4} ± {:.4} ({} samples)\n",
-            ss.strain, ss.p_mean, ss.p_std, ss.mu_mean, ss.mu_std, ss.samples
+            steady.strain,
+            steady.p_mean,
+            steady.p_std,
+            steady.mu_mean,
+            steady.mu_std,
+            steady.samples
         );
     }
-    crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
-    eprint!("{summary}");
-    Ok(())
+    summary
 }
 
 /// [`run::drive`], recording to the Rerun file of `--rerun` when given. Recording errors stop
