@@ -74,6 +74,7 @@ impl ExplorerApp {
             "{sps:.0} steps/s   window {:.1} frames/s",
             self.fps.2
         ));
+        self.after_change(ui);
         ui.horizontal(|ui| {
             if running {
                 if ui.button("Pause").on_hover_text("space").clicked() {
@@ -103,6 +104,24 @@ impl ExplorerApp {
             self.send(SimCommand::ResetLoose);
         }
         pending
+    }
+
+    /// After a live change of P or v_y0: settling, or the new steady state once reached.
+    fn after_change(&self, ui: &mut egui::Ui) {
+        let Some(f) = &self.frame else {
+            return;
+        };
+        let Some(mark) = f.series.marks.last() else {
+            return;
+        };
+        let text = match &f.series.steady_after_mark {
+            None => format!("after {}: settling", mark.label),
+            Some(s) => format!(
+                "after {}: steady from γ {:.2}: P_w {:.3e} ± {:.1e} Pa, μ_eff {:.3} ± {:.3}",
+                mark.label, s.strain, s.p_mean, s.p_std, s.mu_mean, s.mu_std
+            ),
+        };
+        ui.colored_label(Color32::from_rgb(255, 190, 60), text);
     }
 
     /// Steps a frame, pictures a second, the CPU budget.

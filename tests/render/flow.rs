@@ -156,9 +156,13 @@ fn live_changes_of_p_and_v_are_marked_on_the_time_plots() {
     assert_eq!(marks[1].label, "v_y0 (m/s) = 0.5");
     assert!(marks[0].time > 0.0 && marks[0].time <= marks[1].time);
     assert!(marks[1].time <= f.snapshot.time);
-    // The servo follows the new P: the plate's pressure target is the new one.
-    let scene = &f.scene;
-    assert_eq!(scene.shear.as_ref().unwrap().pressure, 2.0e4);
+    assert_eq!(f.scene.shear.as_ref().unwrap().pressure, 2.0e4);
+    // The panel follows the flow after the last change: settling, later its steady state.
+    assert!(
+        h.query_by_label_contains("after v_y0 (m/s) = 0.5: ")
+            .is_some(),
+        "the panel names the change"
+    );
     // A reset to the opening state starts the plots afresh, with the changes kept.
     let opened_at = compacted_default().unwrap().world.step;
     h.state().send(SimCommand::Reset);

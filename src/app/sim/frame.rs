@@ -2,7 +2,7 @@
 //! the window plots ([`Series`]) and the latest tessellation by grain id ([`GrainCells`]).
 
 use super::sync::SharedLog;
-use crate::observe::{SeriesRow, StageKind};
+use crate::observe::{SeriesRow, StageKind, SteadyState};
 use crate::render::view::ColorBy;
 use crate::scene::Scene;
 use crate::snapshot::Snapshot;
@@ -19,6 +19,8 @@ pub struct Series {
     pub lffs_profile: Vec<[f64; 2]>,
     /// Live parameter changes, marked on the time plots.
     pub marks: Vec<Mark>,
+    /// The steady state of the shear since the last mark, once it is reached.
+    pub steady_after_mark: Option<SteadyState>,
 }
 
 /// A live parameter change: when it was made, and what it set.

@@ -7,6 +7,7 @@ use super::command::{Param, SimCommand};
 use super::frame::{GrainCells, Mark, Series, SimFrame};
 use super::{Links, SimStart};
 use crate::analysis::grain::Slab as FlowSlab;
+use crate::observe::{SeriesRow, steady_state};
 use crate::run::RunState;
 use crate::scene::{DEFAULT_SCENE, Scene};
 use crate::snapshot::Snapshot;
@@ -16,6 +17,9 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::sync::mpsc::{Receiver, RecvTimeoutError, TryRecvError};
 use std::time::{Duration, Instant};
+
+/// Strain blocks of the steady-state test (as the run summary's).
+const STEADY_BLOCK: f64 = 0.1;
 
 /// Shortest time between two published frames while running (the window draws ≤ 30 frames/s).
 const PUBLISH_INTERVAL: Duration = Duration::from_millis(33);
@@ -233,6 +237,7 @@ impl Sim {
         } else if let Some(st) = self.state.as_mut() {
             apply_live(st, p, v);
             self.live.push((p, v));
+            self.series.steady_after_mark = None;
             self.series.marks.push(Mark {
                 time: st.world.time,
                 label: format!("{} = {v}", p.label()),
@@ -310,6 +315,7 @@ impl Sim {
             .fetch_add(self.step().saturating_sub(first), Ordering::Relaxed);
         if want_tess {
             self.tessellate();
+            self.update_steady();
         }
     }
 
@@ -330,6 +336,21 @@ impl Sim {
                 )
             }
         });
+    }
+
+    /// The steady state since the last live change, by the same test as a run's report.
+    fn update_steady(&mut self) {
+        let Some(mark) = self.series.marks.last() else {
+            return;
+        };
+        let since: Vec<SeriesRow> = self
+            .series
+            .rows
+            .iter()
+            .filter(|r| r.time >= mark.time)
+            .copied()
+            .collect();
+        self.series.steady_after_mark = steady_state(&since, STEADY_BLOCK);
     }
 
     /// Mean LFFS and its profile (skipped silently when the tessellation fails).
