@@ -267,11 +267,15 @@ fn kittest_digits_colour_by_each_field() {
     for (k, key) in keys.into_iter().enumerate().rev() {
         h.key_press(key);
         step_until(&mut h, |app| app.opts.color_by == ColorBy::ALL[k]);
-        let c = ColorBy::ALL[k];
+        // The colour-by box shows the field.
+        let name = ColorBy::ALL[k].name();
+        let shown: Vec<String> = h
+            .query_all_by_role(egui::accesskit::Role::ComboBox)
+            .filter_map(|n| n.value())
+            .collect();
         assert!(
-            h.query_by_label_contains(c.name()).is_some(),
-            "the colour-by box shows {}",
-            c.name()
+            shown.iter().any(|v| v.contains(name)),
+            "{name} not in {shown:?}"
         );
     }
 }
@@ -308,4 +312,45 @@ fn keys_go_to_a_text_field_that_has_the_keyboard() {
         h.state().panels,
         "H typed into the scene path hid the panels"
     );
+}
+
+/// The smoke scene with a short shear: the strain target within a second of stepping.
+fn short_shear() -> fivefold::run::RunState {
+    let text = include_str!("../../configs/smoke.toml").replace("strain = 5.0", "strain = 0.01");
+    assert!(text.contains("strain = 0.01"));
+    let scene = fivefold::scene::Scene::parse(&text, "smoke.toml").unwrap();
+    fivefold::run::start(&scene, "smoke.toml", &text).unwrap().0
+}
+
+#[test]
+fn a_headless_run_stops_at_the_strain_target_and_the_windows_flow_goes_on() {
+    // Headless (`advance`, what `fivefold run` drives): it finishes at the target.
+    let mut headless = short_shear();
+    while headless.advance().unwrap() {}
+    assert_eq!(headless.active_stage(), None);
+    let (end_step, end_strain) = (headless.world.step, headless.strain());
+    let target = headless.strain_target().unwrap();
+    assert!(end_strain >= target, "{end_strain} < {target}");
+    // The window's `advance_on`: the same trajectory up to there, then it shears on.
+    let mut window = short_shear();
+    while window.world.step < end_step {
+        assert!(window.advance_on().unwrap());
+    }
+    assert_eq!(
+        window.world.pos, headless.world.pos,
+        "bitwise the same flow"
+    );
+    assert!(window.past_target());
+    for _ in 0..200 {
+        assert!(window.advance_on().unwrap());
+    }
+    assert_eq!(window.active_stage(), Some(StageKind::Shear));
+    assert!(window.strain() > end_strain);
+    // A finished run reopened (a checkpoint of a finished run in the window) shears on from
+    // where it stopped.
+    headless.reopen();
+    assert!(headless.past_target());
+    assert_eq!(headless.strain(), end_strain);
+    assert!(headless.advance_on().unwrap());
+    assert!(headless.strain() > end_strain);
 }
