@@ -9,6 +9,11 @@ use crate::snapshot::Snapshot;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+mod resume;
+mod validate;
+
+pub use resume::{ResumeError, Resumed, resume_bytes, resume_dir};
+
 /// One row of the time series.
 #[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct SeriesRow {
@@ -558,13 +563,14 @@ pub fn checkpoint_path(dir: &Path) -> PathBuf {
 /// Checkpoint and the time series together, so the CSV always matches the checkpoint.
 pub fn write_checkpoint(state: &RunState, plan: &OutputPlan) -> Result<(), RunError> {
     let cp = checkpoint_path(&plan.dir);
-    checkpoint::save(&cp, state).map_err(io_err(&cp))?;
+    checkpoint::save_keeping_previous(&cp, state).map_err(io_err(&cp))?;
     let ts = plan.dir.join("timeseries.csv");
     state.series_csv().write(&ts).map_err(io_err(&ts))?;
     Ok(())
 }
 
-/// Loads a checkpoint and restores scratch buffers.
+/// Loads a checkpoint (checked and validated before anything else touches it) and restores
+/// scratch buffers.
 pub fn resume(path: &Path) -> Result<RunState, checkpoint::CheckpointError> {
     let mut s: RunState = checkpoint::load(path)?;
     s.world.after_load();

@@ -144,3 +144,35 @@ impl Snapshot {
         ends as f64 / self.n_free as f64
     }
 }
+
+impl crate::io::checkpoint::Payload for Snapshot {
+    const KIND: [u8; 4] = *b"SNAP";
+    /// Per-sphere arrays of one length, contacts between listed spheres.
+    fn validate(&self) -> Result<(), String> {
+        let n = self.pos.len();
+        for (what, len) in [
+            ("ids", self.ids.len()),
+            ("body", self.body.len()),
+            ("vel", self.vel.len()),
+            ("omega", self.omega.len()),
+            ("force", self.force.len()),
+            ("radius", self.radius.len()),
+            ("mass", self.mass.len()),
+        ] {
+            if len != n {
+                return Err(format!("{what} has {len} entries, expected {n}"));
+            }
+        }
+        if self.n_free > n {
+            return Err(format!("n_free {} exceeds the {n} spheres", self.n_free));
+        }
+        if let Some(c) = self
+            .contacts
+            .iter()
+            .find(|c| c.i as usize >= n || c.j as usize >= n)
+        {
+            return Err(format!("contact {}–{} names a sphere past {n}", c.i, c.j));
+        }
+        Ok(())
+    }
+}

@@ -3,6 +3,7 @@
 pub mod blocks;
 pub mod contact;
 pub mod domain;
+pub mod invariants;
 pub mod material;
 pub mod neighbor;
 pub mod packing;

@@ -1,5 +1,6 @@
 //! The plane-shear cell: compaction, servo, shear, outputs, checkpoints, scene errors.
 
 mod cell;
+mod checkpoints;
 mod reliability;
 mod scenes;
