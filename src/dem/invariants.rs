@@ -546,10 +546,3 @@ impl World {
         Ok(())
     }
 }
-
-impl crate::io::checkpoint::Payload for World {
-    const KIND: [u8; 4] = *b"WRLD";
-    fn validate(&self) -> Result<(), String> {
-        self.check_invariants().map_err(|e| e.to_string())
-    }
-}

@@ -220,8 +220,8 @@ impl RunState {
             ]
             .iter()
             .all(|x| x.is_finite());
-            let ordered = last.is_none_or(|l| l.step < r.step && l.stage <= r.stage);
-            if !finite || !ordered || r.stage > 2 || r.step > self.world.step {
+            let ordered = last.is_none_or(|l| l.step < r.step && l.stage.code() <= r.stage.code());
+            if !finite || !ordered || r.step > self.world.step {
                 return Err(bad(format!(
                     "time-series row {k} is out of order or range: {r:?}"
                 )));
