@@ -6,8 +6,10 @@ use fivefold::run::{self, OutputPlan, RunState};
 use fivefold::scene::Scene;
 use rand::{Rng, SeedableRng};
 use std::path::Path;
+use std::process::Command;
 
 const SMOKE: &str = include_str!("../../configs/smoke.toml");
+const BIN: &str = env!("CARGO_BIN_EXE_fivefold");
 
 fn bits(v: &[glam::DVec3]) -> Vec<u64> {
     v.iter()
@@ -28,7 +30,7 @@ fn assert_same(a: &RunState, b: &RunState) {
 fn run_steps(text: &str, dir: &Path, every: u64, steps: u64) -> RunState {
     let scene = Scene::parse(text, "s.toml").unwrap();
     let mut s = run::start(&scene, "s.toml", text).unwrap().0;
-    let mut plan = OutputPlan::from_scene(&scene, dir.to_path_buf(), false);
+    let mut plan = OutputPlan::from_scene(&scene, dir.to_path_buf());
     plan.checkpoint_every = every;
     run::drive(&mut s, &plan, Some(steps)).unwrap();
     s
@@ -161,7 +163,147 @@ fn fallback_run_ends_bitwise_equal_to_an_uninterrupted_run() {
     let csv = std::fs::read_to_string(b.join("timeseries.csv")).unwrap();
     assert_eq!(csv.lines().count(), s.series.len() + 1);
     let scene = Scene::parse(SMOKE, "s.toml").unwrap();
-    let plan = OutputPlan::from_scene(&scene, b.clone(), false);
+    let plan = OutputPlan::from_scene(&scene, b.clone());
     run::drive(&mut s, &plan, Some(1000)).unwrap();
     assert_same(&straight, &s);
+}
+
+/// Waits (up to two minutes) for `path` to appear.
+fn wait_for(path: &Path) {
+    let t0 = std::time::Instant::now();
+    while !path.exists() {
+        assert!(
+            t0.elapsed().as_secs() < 120,
+            "{} never appeared",
+            path.display()
+        );
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+}
+
+fn fivefold(args: &[&str]) -> std::process::Output {
+    Command::new(BIN).args(args).output().unwrap()
+}
+
+/// A run with the default outputs (no step interval) but a tiny wall-clock interval, killed
+/// right after its first checkpoint, resumes from it and ends bitwise equal to a straight run.
+#[test]
+fn killed_after_the_first_wall_clock_checkpoint_resumes_from_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene.toml");
+    assert!(!SMOKE.contains("checkpoint_every"));
+    std::fs::write(
+        &scene,
+        SMOKE.replace(
+            "timeseries_every = 50",
+            "timeseries_every = 50\ncheckpoint_minutes = 0.002",
+        ),
+    )
+    .unwrap();
+    let scene = scene.to_str().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let mut child = Command::new(BIN)
+        .args(["run", scene, "--quiet", "--out", b.to_str().unwrap()])
+        .spawn()
+        .unwrap();
+    wait_for(&run::checkpoint_path(&b));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    let killed = run::resume(&run::checkpoint_path(&b)).unwrap();
+    let k = killed.world.step;
+    assert!(k > 0 && !killed.finished, "step {k}");
+    println!("first wall-clock checkpoint at step {k}");
+
+    let more = 300;
+    let out = fivefold(&[
+        "run",
+        scene,
+        "--quiet",
+        "--resume",
+        "--steps",
+        &more.to_string(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(&format!("at step {k}")), "{err}");
+    let out = fivefold(&[
+        "run",
+        scene,
+        "--quiet",
+        "--steps",
+        &(k + more).to_string(),
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let load = |d: &Path| run::resume(&run::checkpoint_path(d)).unwrap();
+    assert_same(&load(&a), &load(&b));
+    assert_eq!(
+        std::fs::read(a.join("timeseries.csv")).unwrap(),
+        std::fs::read(b.join("timeseries.csv")).unwrap()
+    );
+}
+
+/// `--resume` with nothing to resume says so in one line, naming the folder; a damaged
+/// checkpoint with a good previous one is named and the run goes on from the previous one.
+#[test]
+fn resume_messages_are_plain() {
+    let tmp = tempfile::tempdir().unwrap();
+    let scene = tmp.path().join("scene.toml");
+    let text = SMOKE.replace("count = 1100", "count = 200");
+    std::fs::write(&scene, &text).unwrap();
+    let scene = scene.to_str().unwrap();
+    let dir = tmp.path().join("empty");
+    let out = fivefold(&[
+        "run",
+        scene,
+        "--resume",
+        "--quiet",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(
+        lines[0].contains("nothing to resume") && lines[0].contains(dir.to_str().unwrap()),
+        "{err}"
+    );
+    assert!(!lines[0].contains("os error"), "{err}");
+
+    let d = tmp.path().join("d");
+    run_steps(&text, &d, 100, 250);
+    let cp = run::checkpoint_path(&d);
+    let mut b = std::fs::read(&cp).unwrap();
+    b[HEADER_LEN + 1000] ^= 1;
+    std::fs::write(&cp, &b).unwrap();
+    let out = fivefold(&[
+        "run",
+        scene,
+        "--resume",
+        "--quiet",
+        "--steps",
+        "10",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains("checkpoint.bin: damaged checkpoint: payload checksum mismatch")
+            && err.contains("checkpoint.prev.bin")
+            && err.contains("at step 200"),
+        "{err}"
+    );
 }

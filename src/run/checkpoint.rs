@@ -1,9 +1,32 @@
-//! Resuming a run from its folder: the checkpoint, or the one before it when the checkpoint is
-//! refused (damaged, truncated, invalid), never a state that failed its checks.
+//! Checkpoints of a run: the whole [`RunState`] (format in `io::checkpoint`) written together
+//! with `timeseries.csv`, and read back to continue bitwise-exactly: the checkpoint, or the one
+//! before it when the checkpoint is refused (damaged, truncated, invalid), never a state that
+//! failed its checks.
 
-use super::{RunState, checkpoint_path};
+use super::{OutputPlan, RunError, RunState, io_err};
 use crate::io::checkpoint::{self, CheckpointError};
 use std::path::{Path, PathBuf};
+
+pub fn checkpoint_path(dir: &Path) -> PathBuf {
+    dir.join("checkpoint.bin")
+}
+
+/// Checkpoint and the time series together, so the CSV always matches the checkpoint.
+pub fn write_checkpoint(state: &RunState, plan: &OutputPlan) -> Result<(), RunError> {
+    let cp = checkpoint_path(&plan.dir);
+    checkpoint::save_keeping_previous(&cp, state).map_err(io_err(&cp))?;
+    let ts = plan.dir.join("timeseries.csv");
+    state.series_csv().write(&ts).map_err(io_err(&ts))?;
+    Ok(())
+}
+
+/// Loads a checkpoint (checked and validated before anything else touches it) and restores
+/// scratch buffers.
+pub fn resume(path: &Path) -> Result<RunState, CheckpointError> {
+    let mut s: RunState = checkpoint::load(path)?;
+    s.world.after_load();
+    Ok(s)
+}
 
 /// A state to continue from, and where it came from.
 #[derive(Debug)]
@@ -45,7 +68,7 @@ pub fn resume_bytes(file: &str, bytes: &[u8]) -> Result<RunState, CheckpointErro
 /// `checkpoint.prev.bin`. Reads only; [`Resumed::settle`] then tidies the folder.
 pub fn resume_dir(dir: &Path) -> Result<Resumed, ResumeError> {
     let cp = checkpoint_path(dir);
-    let current = match super::resume(&cp) {
+    let current = match resume(&cp) {
         Ok(state) => {
             return Ok(Resumed {
                 state,
@@ -56,7 +79,7 @@ pub fn resume_dir(dir: &Path) -> Result<Resumed, ResumeError> {
         Err(e) => e,
     };
     let prev = checkpoint::previous_path(&cp);
-    match super::resume(&prev) {
+    match resume(&prev) {
         Ok(state) => Ok(Resumed {
             state,
             file: prev,
