@@ -21,15 +21,15 @@ impl RunState {
     /// Checks every invariant of a state the driver could have written.
     pub fn validate(&self) -> Result<(), InvalidState> {
         self.world.check_invariants()?;
-        self.check_scene()?;
-        self.check_stages()?;
+        let scene = Scene::parse(&self.scene_text, &self.scene_file)
+            .map_err(|e| bad(format!("its scene text does not parse: {e}")))?;
+        self.check_scene(&scene)?;
+        self.check_stages(&scene)?;
         self.check_series()
     }
 
     /// The constants that the scene text fixes are the world's.
-    fn check_scene(&self) -> Result<(), InvalidState> {
-        let scene = Scene::parse(&self.scene_text, &self.scene_file)
-            .map_err(|e| bad(format!("its scene text does not parse: {e}")))?;
+    fn check_scene(&self, scene: &Scene) -> Result<(), InvalidState> {
         let w = &self.world;
         if w.material != scene.material() {
             return Err(bad(format!(
@@ -77,8 +77,8 @@ impl RunState {
                     .filter(|_| k < 2 && w.plates.len() >= 2)
                     .and_then(|p| p.servo)
                     .ok_or_else(|| bad(format!("servo plate {k} is not a servoed plate of two")))?;
-                if !same_bits(servo.pressure, s.pressure)
-                    || !same_bits(servo.gain, s.servo_gain)
+                // The pressure is not compared: the explorer may change it.
+                if !same_bits(servo.gain, s.servo_gain)
                     || servo.form != s.servo_form
                     || !same_bits(servo.area, w.domain.area_normal_to(2))
                 {
@@ -96,14 +96,37 @@ impl RunState {
     }
 
     /// Stage index, step counters and the compaction window as the stage logic leaves them.
-    fn check_stages(&self) -> Result<(), InvalidState> {
+    fn check_stages(&self, scene: &Scene) -> Result<(), InvalidState> {
         let w = &self.world;
-        if self.stage > self.stages.len() || self.finished != (self.stage == self.stages.len()) {
+        // The explorer may halt a run anywhere: finished without its last stage done.
+        if self.stage > self.stages.len() || (self.stage == self.stages.len() && !self.finished) {
             return Err(bad(format!(
                 "stage {} of {} (finished: {})",
                 self.stage,
                 self.stages.len(),
                 self.finished
+            )));
+        }
+        // The scene's stages for this dt (the explorer may change the shear velocity).
+        let planned = scene.stages(w.dt);
+        let same = planned.len() == self.stages.len()
+            && planned.iter().zip(&self.stages).all(|(a, b)| match (a, b) {
+                (
+                    Stage::Shear {
+                        strain, max_speed, ..
+                    },
+                    Stage::Shear {
+                        strain: s,
+                        max_speed: m,
+                        ..
+                    },
+                ) => same_bits(*strain, *s) && same_bits(*max_speed, *m),
+                _ => a == b,
+            });
+        if !same {
+            return Err(bad(format!(
+                "stages {:?} are not the scene's {planned:?}",
+                self.stages
             )));
         }
         for (k, st) in self.stages.iter().enumerate() {
@@ -172,16 +195,9 @@ impl RunState {
                 // The stall is only noticed at a window's end.
                 (max_steps, max_steps.saturating_add(window_steps))
             }
-            Stage::Shear {
-                strain, velocity, ..
-            } => {
-                let t = if velocity > 0.0 {
-                    (strain * self.shear_height / (velocity * w.dt)).ceil() as u64
-                } else {
-                    0
-                };
-                (t, t)
-            }
+            // Its planned length follows from the velocity when the stage began, which the
+            // explorer may have changed since.
+            Stage::Shear { .. } => (self.stage_total, self.stage_total),
             Stage::Free { steps } => (steps, steps),
         };
         if self.stage_total != total || self.stage_step > step_cap {

@@ -358,7 +358,7 @@ impl Scene {
     }
 
     /// Compaction then shear, or one free stage of `time.duration`.
-    fn stages(&self, dt: f64) -> Vec<Stage> {
+    pub fn stages(&self, dt: f64) -> Vec<Stage> {
         match &self.shear {
             Some(s) => vec![
                 Stage::Compaction {

@@ -307,3 +307,29 @@ fn resume_messages_are_plain() {
         "{err}"
     );
 }
+
+/// The default cadence is five minutes of wall time; the explorer's live changes (pressure,
+/// shear velocity, halting) leave a state that still validates.
+#[test]
+fn default_cadence_and_live_changes_validate() {
+    let scene = Scene::parse(SMOKE, "s.toml").unwrap();
+    assert_eq!(scene.output.checkpoint_minutes, 5.0);
+    let plan = OutputPlan::from_scene(&scene, "x".into());
+    assert_eq!(
+        plan.checkpoint_wall,
+        Some(std::time::Duration::from_secs(300))
+    );
+    let tmp = tempfile::tempdir().unwrap();
+    let text = SMOKE.replace("count = 1100", "count = 200");
+    let mut s = run_steps(&text, tmp.path(), 0, 100);
+    s.validate().unwrap();
+    s.set_pressure(2.0e4);
+    s.set_shear_velocity(0.25);
+    s.validate().unwrap();
+    s.halt();
+    s.validate().unwrap();
+    // A changed constant is refused with the reason.
+    s.world.material.friction = 0.4;
+    let err = s.validate().unwrap_err().to_string();
+    assert!(err.contains("material"), "{err}");
+}
