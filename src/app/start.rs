@@ -23,7 +23,7 @@ pub const DEFAULT_FILE: &str = "default.toml (embedded)";
 /// window starts loose).
 pub fn compacted_default() -> Result<RunState> {
     let name = format!("{COMPACTED_DIR}/checkpoint.bin (embedded)");
-    let s = run::resume_bytes(COMPACTED_DEFAULT, &name)?;
+    let s = run::resume_bytes(&name, COMPACTED_DEFAULT)?;
     if s.scene_text != DEFAULT_SCENE {
         bail!(
             "{name} was made from another default scene: make it again with \

@@ -156,16 +156,28 @@ fn open_state(
     dir: &std::path::Path,
 ) -> Result<RunState> {
     if a.resume {
-        let cp = run::checkpoint_path(dir);
-        let s = run::resume(&cp)?;
-        if s.scene_text != text {
+        let r = run::resume_dir(dir)?;
+        if r.state.scene_text != text {
             bail!(
                 "{}: the checkpoint was written by a different scene text than {file}; refusing to mix them",
-                cp.display()
+                r.file.display()
             );
         }
-        eprintln!("resuming {} at step {}", cp.display(), s.world.step);
-        Ok(s)
+        if let Some(why) = &r.refused {
+            eprintln!("{why}");
+            let kept = r.settle(&dir)?;
+            eprintln!(
+                "falling back to the previous checkpoint{}",
+                kept.map(|k| format!(" (the refused one is kept as {})", k.display()))
+                    .unwrap_or_default()
+            );
+        }
+        eprintln!(
+            "resuming {} at step {}",
+            r.file.display(),
+            r.state.world.step
+        );
+        Ok(r.state)
     } else {
         let (s, _) = run::start(scene, file, text)?;
         Ok(s)

@@ -7,6 +7,7 @@ use super::{RunError, RunState, SeriesRow, StageKind, io_err};
 use crate::io::{atomic_write, checkpoint};
 use crate::scene::Scene;
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 /// Where and how often to write.
 #[derive(Clone, Debug)]
@@ -15,6 +16,8 @@ pub struct OutputPlan {
     pub series_every: u64,
     pub dump_every: u64,
     pub checkpoint_every: u64,
+    /// Wall time between checkpoints, beside `checkpoint_every` (None: no such interval).
+    pub checkpoint_wall: Option<Duration>,
     pub snapshot_every: u64,
     pub snapshot_shear_only: bool,
 }
@@ -27,10 +30,18 @@ impl OutputPlan {
             series_every: scene.output.timeseries_every,
             dump_every: scene.output.dump_every,
             checkpoint_every: scene.output.checkpoint_every,
+            checkpoint_wall: minutes(scene.output.checkpoint_minutes),
             snapshot_every: scene.output.snapshot_every,
             snapshot_shear_only: scene.output.snapshot_shear_only,
         }
     }
+}
+
+/// A positive finite number of minutes as a duration (anything else: none).
+fn minutes(m: f64) -> Option<Duration> {
+    (m > 0.0)
+        .then(|| Duration::try_from_secs_f64(60.0 * m).ok())
+        .flatten()
 }
 
 /// Why a run stops before its end.
@@ -131,6 +142,11 @@ pub fn drive_observed(
     let mut done = 0u64;
     let keep_every = good_every(state.world.limits.check_interval);
     let mut last_good: Option<Box<RunState>> = None;
+    // The wall-clock interval counts from the start (or the resume) and from each checkpoint;
+    // when a checkpoint is written changes no bit of the trajectory.
+    let mut last_written = Instant::now();
+    // Whether the state changed since the last checkpoint.
+    let mut unsaved = true;
     if state.series.is_empty() && plan.series_every > 0 {
         let r = state.row();
         state.series.push(r);
@@ -170,6 +186,7 @@ pub fn drive_observed(
             Err(e) => return Err(e),
         };
         done += 1;
+        unsaved = true;
         let step = state.world.step;
         if plan.series_every > 0
             && step.is_multiple_of(plan.series_every)
@@ -191,8 +208,14 @@ pub fn drive_observed(
             let path = plan.dir.join(format!("snap.{step:010}.bin"));
             checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
         }
-        if plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every) {
+        if (plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every))
+            || plan
+                .checkpoint_wall
+                .is_some_and(|w| last_written.elapsed() >= w)
+        {
             write_checkpoint(state, plan)?;
+            last_written = Instant::now();
+            unsaved = false;
         }
         if step.is_multiple_of(keep_every) {
             last_good = Some(Box::new(state.clone()));
@@ -203,7 +226,10 @@ pub fn drive_observed(
         }
     }
     observer.finished(state);
-    write_checkpoint(state, plan)?;
+    // Written already: writing again would make checkpoint.prev.bin the same state.
+    if unsaved {
+        write_checkpoint(state, plan)?;
+    }
     Ok(())
 }
 

@@ -4,7 +4,8 @@
 //! - [`state`]: [`RunState`], everything a checkpoint holds, and its methods for the app;
 //! - [`stages`]: entering a stage and advancing one step of it;
 //! - [`driver`]: the loop, its [`OutputPlan`] and the [`RunObserver`] hook for commands;
-//! - [`checkpoint`]: writing and resuming;
+//! - [`checkpoint`]: writing and resuming, with the fall-back to the previous checkpoint;
+//! - `validate`: the invariants a loaded state must satisfy before its first step;
 //! - `flow`: the explorer's shear past the strain target.
 
 mod checkpoint;
@@ -12,11 +13,14 @@ mod driver;
 mod flow;
 mod stages;
 mod state;
+mod validate;
 
 pub use crate::observe::{
     SeriesRow, StageKind, SteadyState, coordination, observe, series_header, steady_state,
 };
-pub use checkpoint::{checkpoint_path, resume, resume_bytes, write_checkpoint};
+pub use checkpoint::{
+    ResumeError, Resumed, checkpoint_path, resume, resume_bytes, resume_dir, write_checkpoint,
+};
 pub use driver::{OnStep, OutputPlan, RunObserver, Stopping, drive, drive_observed};
 pub use state::RunState;
 

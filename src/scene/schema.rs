@@ -211,9 +211,13 @@ pub struct OutputSpec {
     /// Steps between LAMMPS-style dumps (0: none).
     #[serde(default)]
     pub dump_every: u64,
-    /// Steps between checkpoints (0: only at the end).
+    /// Steps between checkpoints (0: no step interval).
     #[serde(default)]
     pub checkpoint_every: u64,
+    /// Minutes of wall time between checkpoints, beside any step interval (0: none), so that a
+    /// killed run loses at most this much work.
+    #[serde(default = "default_checkpoint_minutes")]
+    pub checkpoint_minutes: f64,
     /// Steps between full snapshots (`snap.<step>.bin`, read by `fivefold analyze`); 0: none.
     #[serde(default)]
     pub snapshot_every: u64,
@@ -230,6 +234,10 @@ fn default_series() -> u64 {
     200
 }
 
+fn default_checkpoint_minutes() -> f64 {
+    5.0
+}
+
 impl Default for OutputSpec {
     fn default() -> Self {
         OutputSpec {
@@ -237,6 +245,7 @@ impl Default for OutputSpec {
             timeseries_every: default_series(),
             dump_every: 0,
             checkpoint_every: 0,
+            checkpoint_minutes: default_checkpoint_minutes(),
             snapshot_every: 0,
             snapshot_shear_only: true,
         }

@@ -273,6 +273,12 @@ impl Scene {
                 POSITIVE,
                 "",
             ),
+            (
+                "output.checkpoint_minutes",
+                Some(self.output.checkpoint_minutes),
+                NON_NEGATIVE,
+                "min",
+            ),
         ])
     }
 }

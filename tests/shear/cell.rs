@@ -16,6 +16,7 @@ fn quiet_plan(dir: &std::path::Path, series_every: u64) -> OutputPlan {
         series_every,
         dump_every: 0,
         checkpoint_every: 0,
+        checkpoint_wall: None,
         snapshot_every: 0,
         snapshot_shear_only: true,
     }
