@@ -302,7 +302,11 @@ fn kittest_question_mark_lists_the_keys() {
 #[test]
 fn keys_go_to_a_text_field_that_has_the_keyboard() {
     let mut h = key_harness();
-    h.get_by_role(egui::accesskit::Role::TextInput).focus();
+    // The first text field is the scene path (the Rerun switch adds a URL field after it).
+    h.get_all_by_role(egui::accesskit::Role::TextInput)
+        .next()
+        .expect("a text field")
+        .focus();
     h.step();
     h.key_press(egui::Key::H);
     for _ in 0..5 {
