@@ -17,13 +17,19 @@
 //!   the snapshots' strain range; without strains, the later half of the snapshots.
 //! - Local velocity gradient: see [`gradient`] (shear-rate magnitude √(2 D:D)).
 
+pub mod bootstrap;
 pub mod claims;
+pub mod coarse;
 pub mod dump;
 pub mod gradient;
 pub mod grain;
 pub mod network;
+pub mod persistence;
 pub mod plot;
 pub mod profile;
+pub mod referee;
+pub mod referee_out;
+pub mod regions;
 pub mod report;
 pub mod series;
 pub mod stats;
@@ -57,6 +63,8 @@ pub struct AnalysisOptions {
     /// Strain block of the steady-state detection in the run's time series.
     pub steady_block: f64,
     pub thresholds: Thresholds,
+    /// Claim 3 by region: widths, bootstrap, threshold.
+    pub regions: regions::RegionOptions,
     /// Write the PNG figures.
     pub figures: bool,
 }
@@ -73,6 +81,7 @@ impl Default for AnalysisOptions {
             gr_dr: 0.02,
             steady_block: 0.1,
             thresholds: Thresholds::default(),
+            regions: regions::RegionOptions::default(),
             figures: true,
         }
     }

@@ -7,6 +7,7 @@ use super::grain::{FieldOptions, GrainFields, grain_fields};
 use super::network::{NetworkStats, Networks, networks};
 use super::plot::{self, Curve, Panel};
 use super::profile::{self, FieldDef, PROFILE_FIELDS, Profile, profiles};
+use super::referee::{Referee, referee};
 use super::series::{ROW_HEADER, SnapshotRow, StrainSource, row_of, snapshot_strains};
 use super::stats::{Moments, moments, pearson, quantile_bins};
 use super::structure::{PairDistribution, coordination_distribution, pair_distribution};
@@ -51,6 +52,8 @@ pub struct Report {
     pub steady_networks: Networks,
     pub gr: PairDistribution,
     pub coordination: Vec<f64>,
+    /// Claims 2 (both readings) and 3 (regions) as a referee tests them, and the history.
+    pub referee: Referee,
     pub files: Vec<PathBuf>,
 }
 
@@ -318,29 +321,25 @@ pub fn analyze(
 
     // Claims.
     let th = &opts.thresholds;
-    let first_lffs: Vec<f64> = bulks[0].iter().map(|&i| fields[0].lffs[i]).collect();
-    let steady_strain = (
-        steady
-            .iter()
-            .map(|&k| strains[k])
-            .fold(f64::INFINITY, f64::min),
-        steady
-            .iter()
-            .map(|&k| strains[k])
-            .fold(f64::NEG_INFINITY, f64::max),
-    );
     let sn = &steady_networks;
+    // The grain-level forms of claims 2 and 3 stay in `correlations` and the tables; the
+    // verdicts come from the referee's readings.
+    let referee = referee(
+        snapshots,
+        &fields,
+        &bulks,
+        &rows,
+        &strains,
+        series,
+        &steady,
+        th,
+        &opts.regions,
+    );
     let claims = vec![
         claims::heterogeneity(&lffs_pool, &prof_lffs, &prof_lffs_sem, th),
-        claims::change_with_shear(
-            &first_lffs,
-            strains[0],
-            &lffs_pool,
-            steady_strain,
-            snapshots.len(),
-            th,
-        ),
-        claims::dynamics(&correlations),
+        referee.claim_2a.clone(),
+        referee.claim_2b.clone(),
+        referee.claim_3.clone(),
         claims::sfn_backbone(
             sn.strong.count_share,
             sn.strong.shear_share,
@@ -371,6 +370,7 @@ pub fn analyze(
         steady_networks,
         gr,
         coordination,
+        referee,
         files: vec![],
     };
     let last = snapshots.len() - 1;
@@ -648,6 +648,7 @@ fn write_outputs(
     if opts.figures {
         figures(r, series, &mut put)?;
     }
+    super::referee_out::write(&r.referee, &mut put, opts.figures)?;
     let md_path = put("report.md");
     r.files = files;
     let md = markdown(r, opts);
@@ -919,6 +920,7 @@ fn markdown(r: &Report, opts: &AnalysisOptions) -> String {
             c.id, c.statement, c.verdict, c.why, c.measured
         );
     }
+    m.push_str(&super::referee_out::markdown(&r.referee));
     let _ = writeln!(
         m,
         "\n## LFFS ↔ dynamics (bulk grains of the steady snapshots)\n\n| LFFS bin mean | grains | γ̇_local (1/s) | \\|ω\\| (rad/s) | δE_k (J) | E_el (J) |\n|---|---|---|---|---|---|"

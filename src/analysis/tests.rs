@@ -515,6 +515,9 @@ fn analyze_writes_tables_figures_and_flips_the_spin_verdict() {
         "coordination.png",
         "force_networks.png",
         "fabric.png",
+        "history.png",
+        "lffs_autocorrelation.png",
+        "region_correlations.png",
     ] {
         assert!(is_png(&dir.join(name)), "{name}");
     }
@@ -529,6 +532,9 @@ fn analyze_writes_tables_figures_and_flips_the_spin_verdict() {
         "coordination_distribution.csv",
         "grains_last.csv",
         "claims.csv",
+        "history.csv",
+        "lffs_autocorrelation.csv",
+        "region_correlations.csv",
     ] {
         let p = dir.join(name);
         assert!(
@@ -554,7 +560,22 @@ fn analyze_writes_tables_figures_and_flips_the_spin_verdict() {
     let s = spin(&good);
     assert!(s.spearman < -0.9, "{s:?}");
     assert_eq!(s.verdict, Verdict::Holds, "{s:?}");
-    assert_ne!(good.claim("3").unwrap().verdict, Verdict::DoesNotHold);
+    // By region, the spin field alone is set from LFFS: it holds, the untouched fields do not.
+    let region_spin = |r: &super::Report| -> Vec<f64> {
+        r.referee
+            .regions
+            .iter()
+            .filter(|x| super::referee::REGION_FIELDS[x.field].key == "spin")
+            .map(|x| x.partial.estimate)
+            .collect()
+    };
+    assert!(
+        region_spin(&good).iter().all(|r| *r < -0.9),
+        "{:?}",
+        region_spin(&good)
+    );
+    assert!(good.claim("3").unwrap().measured.contains("|ω|: partial"));
+    assert!(good.claim("3").unwrap().measured.contains("→ holds"));
     // Linear shear: the local shear rate is the imposed one everywhere.
     let rate = good.lffs_bins[0].fields[0].1.mean;
     assert!((rate - 10.0).abs() < 1e-6, "{rate}");
@@ -565,6 +586,7 @@ fn analyze_writes_tables_figures_and_flips_the_spin_verdict() {
     assert!(s.spearman > 0.9);
     assert_eq!(s.verdict, Verdict::DoesNotHold);
     assert_eq!(bad.claim("3").unwrap().verdict, Verdict::DoesNotHold);
+    assert!(region_spin(&bad).iter().all(|r| *r > 0.9));
     let md = std::fs::read_to_string(dir2.path().join("report.md")).unwrap();
     assert!(md.contains("does not hold"));
 }
@@ -614,6 +636,7 @@ fn analyses_snapshots_of_the_engine() {
     let row = &r.rows[1];
     assert!(row.lffs_mean > 0.0 && row.lffs_mean < 1.0, "{row:?}");
     assert!(row.phi_global > 0.0 && row.phi_global < 0.75, "{row:?}");
-    assert_eq!(r.claims.len(), 5);
+    let ids: Vec<&str> = r.claims.iter().map(|c| c.id).collect();
+    assert_eq!(ids, ["1", "2a", "2b", "3", "4a", "4b"]);
     assert!(is_png(&dir.path().join("profiles.png")));
 }
