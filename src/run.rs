@@ -259,6 +259,7 @@ impl RunState {
         match self.stages.get(self.stage) {
             Some(Stage::Compaction { .. }) => 0,
             Some(Stage::Shear { .. }) => 1,
+            Some(Stage::ShearCompaction { compacted, .. }) => u8::from(*compacted),
             _ => 2,
         }
     }
@@ -309,11 +310,60 @@ impl RunState {
                 }
             }
             Stage::Free { steps } => self.stage_total = steps,
+            Stage::ShearCompaction {
+                max_steps,
+                compaction_max_speed,
+                velocity,
+                ..
+            } => {
+                // A cap for the progress bar; the stage ends on its strain.
+                self.stage_total = max_steps;
+                self.shear_start_time = self.world.time;
+                self.shear_start_step = self.world.step;
+                if let Some(k) = self.servo_plate {
+                    let plate = &mut self.world.plates[k];
+                    plate.velocity.y = velocity;
+                    if let Some(s) = plate.servo.as_mut() {
+                        s.max_speed = compaction_max_speed;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The compaction test of the current stage is met: the servo takes the shear settings.
+    fn compacted_while_shearing(&mut self) {
+        let Some(Stage::ShearCompaction {
+            max_speed,
+            compacted,
+            ..
+        }) = self.stages.get_mut(self.stage)
+        else {
+            return;
+        };
+        *compacted = true;
+        let max_speed = *max_speed;
+        let (_, _, h, _) = observe(&self.world, self.servo_plate);
+        self.shear_height = h;
+        if let Some(k) = self.servo_plate
+            && let Some(s) = self.world.plates[k].servo.as_mut()
+        {
+            s.max_speed = max_speed;
+            s.approach = false;
+            s.floor_speed = 0.0;
         }
     }
 
     /// Shear strain of the shear stage so far (its final value once a run ends in shear).
     pub fn strain(&self) -> f64 {
+        if let Some(Stage::ShearCompaction { strain_so_far, .. }) = self.stages.get(self.stage) {
+            return *strain_so_far;
+        }
+        if self.finished
+            && let Some(Stage::ShearCompaction { strain_so_far, .. }) = self.stages.last()
+        {
+            return *strain_so_far;
+        }
         let sheared_last = self.finished && matches!(self.stages.last(), Some(Stage::Shear { .. }));
         if (self.current_stage_code() == 1 || sheared_last) && self.shear_height > 0.0 {
             let v = self
@@ -351,7 +401,10 @@ impl RunState {
             return Ok(false);
         }
         if self.stage_step >= self.stage_total
-            && !matches!(self.stages[self.stage], Stage::Compaction { .. })
+            && !matches!(
+                self.stages[self.stage],
+                Stage::Compaction { .. } | Stage::ShearCompaction { .. }
+            )
         {
             self.stage += 1;
             self.enter_stage();
@@ -363,6 +416,9 @@ impl RunState {
             && self.world.step == at
         {
             self.world.vel[i] = glam::DVec3::splat(f64::NAN);
+        }
+        if let Stage::ShearCompaction { .. } = self.stages[self.stage] {
+            return self.advance_shear_compaction();
         }
         if let Stage::Compaction {
             tolerance,
@@ -398,6 +454,66 @@ impl RunState {
                     });
                 }
             }
+        }
+        Ok(!self.finished)
+    }
+
+    /// The stage logic of [`Stage::ShearCompaction`] after a step: strain, the compaction
+    /// test until it is met, the end.
+    fn advance_shear_compaction(&mut self) -> Result<bool, RunError> {
+        let (_, _, h, _) = observe(&self.world, self.servo_plate);
+        let dt = self.world.dt;
+        let v = self
+            .servo_plate
+            .map_or(0.0, |k| self.world.plates[k].velocity.y);
+        let Stage::ShearCompaction {
+            tolerance,
+            window_steps,
+            max_steps,
+            strain,
+            strain_so_far,
+            compacted,
+            ..
+        } = &mut self.stages[self.stage]
+        else {
+            return Ok(!self.finished);
+        };
+        if h > 0.0 {
+            *strain_so_far += v * dt / h;
+        }
+        let (tolerance, window_steps, max_steps) = (*tolerance, *window_steps, *max_steps);
+        let done = *strain_so_far >= *strain;
+        if !*compacted {
+            let k = self.servo_plate.unwrap_or(1);
+            let area = self.world.domain.area_normal_to(2);
+            let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
+            self.window_sum += self.world.plates[k].normal_stress(area);
+            self.window_n += 1;
+            if self.window_n >= window_steps {
+                let mean = self.window_sum / self.window_n as f64;
+                self.window_sum = 0.0;
+                self.window_n = 0;
+                if (mean - target).abs() <= tolerance * target {
+                    self.good_windows += 1;
+                } else {
+                    self.good_windows = 0;
+                }
+                if self.good_windows >= 2 {
+                    self.compaction_steps = Some(self.stage_step);
+                    self.compacted_while_shearing();
+                } else if self.stage_step >= max_steps {
+                    return Err(RunError::CompactionStalled {
+                        steps: self.stage_step,
+                        p_mean: mean,
+                        target,
+                        tolerance: 100.0 * tolerance,
+                    });
+                }
+            }
+        }
+        if done {
+            self.stage += 1;
+            self.enter_stage();
         }
         Ok(!self.finished)
     }
@@ -453,6 +569,11 @@ pub fn drive_observed(
         let r = state.row();
         state.series.push(r);
     }
+    // The generated state itself, when snapshots cover compaction.
+    if state.world.step == 0 && plan.snapshot_every > 0 && !plan.snapshot_shear_only {
+        let path = plan.dir.join("snap.0000000000.bin");
+        checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
+    }
     loop {
         if let Some(b) = &bar
             && last_stage != state.stage
@@ -461,6 +582,7 @@ pub fn drive_observed(
             let name = match state.stages.get(state.stage) {
                 Some(Stage::Compaction { .. }) => "compaction",
                 Some(Stage::Shear { .. }) => "shear",
+                Some(Stage::ShearCompaction { .. }) => "shear with compaction",
                 _ => "run",
             };
             b.set_prefix(name);

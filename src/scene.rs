@@ -180,8 +180,28 @@ pub struct ShearSpec {
     /// Give up compaction after this long, s.
     #[serde(default = "default_compaction_time")]
     pub compaction_max_time: f64,
-    /// Shear strain γ = v t / H to run after compaction.
+    /// Shear strain γ = v t / H to run after compaction (with `start = "with_compaction"`:
+    /// γ = ∫ v / H dt from step 0).
     pub strain: f64,
+    /// When the plate starts to shear: after compaction (the default), or from step 0 while
+    /// the servo compacts the generated packing (`"with_compaction"`).
+    #[serde(default, skip_serializing_if = "ShearStart::is_default")]
+    pub start: ShearStart,
+}
+
+/// When the top plate starts to shear.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearStart {
+    #[default]
+    AfterCompaction,
+    WithCompaction,
+}
+
+impl ShearStart {
+    fn is_default(&self) -> bool {
+        *self == ShearStart::AfterCompaction
+    }
 }
 
 fn default_tolerance() -> f64 {
@@ -326,6 +346,21 @@ pub enum Stage {
     },
     /// Plain integration for `steps`.
     Free { steps: u64 },
+    /// Shear from the first step while the servo compacts (`shear.start =
+    /// "with_compaction"`): the compaction test runs alongside; once it is met the servo takes
+    /// the shear settings. Ends when `strain_so_far` (∫ v / H dt since the stage began)
+    /// reaches `strain`.
+    ShearCompaction {
+        tolerance: f64,
+        window_steps: u64,
+        max_steps: u64,
+        compaction_max_speed: f64,
+        strain: f64,
+        velocity: f64,
+        max_speed: f64,
+        strain_so_far: f64,
+        compacted: bool,
+    },
 }
 
 /// A built scene: the world, its stages, the chosen time step, where outputs go.
@@ -861,6 +896,17 @@ impl Scene {
 
         let dt = time_step.dt;
         let stages = match &self.shear {
+            Some(s) if s.start == ShearStart::WithCompaction => vec![Stage::ShearCompaction {
+                tolerance: s.compaction_tolerance,
+                window_steps: ((s.compaction_window / dt).ceil() as u64).max(1),
+                max_steps: (s.compaction_max_time / dt).ceil() as u64,
+                compaction_max_speed: s.compaction_max_speed,
+                strain: s.strain,
+                velocity: s.velocity,
+                max_speed: s.servo_max_speed,
+                strain_so_far: 0.0,
+                compacted: false,
+            }],
             Some(s) => vec![
                 Stage::Compaction {
                     tolerance: s.compaction_tolerance,

@@ -215,6 +215,12 @@ fn claim_2a(
             "{}; from the end of compaction instead: {}",
             c.measured, e.measured
         );
+        if loose && c.verdict == Verdict::Holds && e.verdict == Verdict::DoesNotHold {
+            c.why = format!(
+                "{}; the change happens during compaction: from the end of compaction the mean LFFS stays within the threshold",
+                c.why
+            );
+        }
     }
     c.id = "2a";
     c.statement = "LFFS changes strongly with shearing — reading (a): the mean LFFS from the generated loose state to the steady state";
@@ -334,6 +340,7 @@ mod tests {
         assert_eq!(c.id, "2a");
         assert_eq!(c.verdict, Verdict::Holds, "{c:?}");
         assert!(c.measured.contains("loose state") && c.measured.contains("end of compaction"));
+        assert!(c.why.contains("during compaction"), "{}", c.why);
         // Same data but the loose state equal to the steady one: does not hold.
         let flat = |_: usize| noisy(0.40);
         let c = claim_2a(

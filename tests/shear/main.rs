@@ -3,3 +3,4 @@
 mod cell;
 mod reliability;
 mod scenes;
+mod with_compaction;
