@@ -10,6 +10,7 @@ use crate::dem::packing::{
 use crate::dem::stability::{Limits, TimeStep, choose_time_step};
 use crate::dem::walls::{PlaneWall, Plate, Servo, ServoForm};
 use crate::dem::{Domain, Material, World};
+use crate::observe::StageKind;
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -361,6 +362,23 @@ pub enum Stage {
         strain_so_far: f64,
         compacted: bool,
     },
+}
+
+impl Stage {
+    pub fn kind(&self) -> StageKind {
+        match self {
+            Stage::Compaction { .. } => StageKind::Compaction,
+            Stage::Shear { .. } => StageKind::Shear,
+            Stage::Free { .. } => StageKind::Free,
+            Stage::ShearCompaction { compacted, .. } => {
+                if *compacted {
+                    StageKind::Shear
+                } else {
+                    StageKind::Compaction
+                }
+            }
+        }
+    }
 }
 
 /// A built scene: the world, its stages, the chosen time step, where outputs go.

@@ -20,7 +20,7 @@ use super::regions::{
     RegionFrame, RegionOptions, RegionRow, RegionSetup, claim_3, region_correlations,
 };
 use super::series::SnapshotRow;
-use crate::run::SeriesRow;
+use crate::observe::SeriesRow;
 use crate::snapshot::Snapshot;
 
 /// Steady snapshots the region analysis uses at most.
@@ -127,7 +127,7 @@ pub fn snapshot_stages(snaps: &[Snapshot], series: Option<&[SeriesRow]>) -> Vec<
         .map(|s| {
             // The first row at or after the snapshot: its stage is the one the step belongs to.
             let k = rows.partition_point(|r| r.step < s.step);
-            rows[k.min(rows.len() - 1)].stage
+            rows[k.min(rows.len() - 1)].stage.code()
         })
         .collect()
 }

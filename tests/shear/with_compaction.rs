@@ -1,5 +1,6 @@
 //! `shear.start = "with_compaction"`: the plate shears from step 0 while the servo compacts.
 
+use fivefold::observe::StageKind;
 use fivefold::run::{self, OutputPlan};
 use fivefold::scene::Scene;
 
@@ -23,7 +24,7 @@ fn the_plate_shears_from_the_first_step_and_the_strain_counts_the_shrinking_gap(
     };
     run::drive(&mut s, &plan, Some(200)).unwrap();
     // Shearing already, still compacting.
-    assert_eq!(s.current_stage_code(), 0);
+    assert_eq!(s.stage_kind(), StageKind::Compaction);
     let top = s.servo_plate.unwrap();
     assert_eq!(s.world.plates[top].velocity.y, 0.5);
     let g = s.strain();
@@ -41,12 +42,12 @@ fn the_plate_shears_from_the_first_step_and_the_strain_counts_the_shrinking_gap(
         "final strain {}",
         s.strain()
     );
-    assert_eq!(last.stage, 1);
+    assert_eq!(last.stage, StageKind::Shear);
     // Rows before the compaction test was met are stage 0 and already strained.
     let early: Vec<_> = s
         .series
         .iter()
-        .filter(|r| r.stage == 0 && r.step > 0)
+        .filter(|r| r.stage == StageKind::Compaction && r.step > 0)
         .collect();
     assert!(!early.is_empty() && early.iter().all(|r| r.strain > 0.0));
     // Strain is monotone.
