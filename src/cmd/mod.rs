@@ -6,6 +6,7 @@ pub mod bench;
 pub mod convergence;
 #[cfg(feature = "gui")]
 pub mod gui;
+pub mod progress;
 #[cfg(feature = "render")]
 pub mod render;
 pub mod run;

@@ -1,6 +1,7 @@
 //! `fivefold run`: a scene headless, with its checkpoint, time series, summary and optional
 //! Rerun recording and PNG frames.
 
+use super::progress::{self, Progress};
 use crate::run::{self, OutputPlan, RunState};
 use crate::scene::{DEFAULT_SCENE, Scene};
 use anyhow::{Context, Result, bail};
@@ -43,6 +44,23 @@ pub struct RunArgs {
     #[cfg(feature = "rerun")]
     #[arg(long)]
     pub rerun_no_networks: bool,
+    /// Stream the run live to a Rerun viewer or proxy over gRPC
+    /// (rerun+http://HOST:PORT/proxy; without URL the SDK's default, rerun+http://127.0.0.1:9876/proxy).
+    /// Combines with --rerun FILE.rrd.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "URL", num_args = 0..=1, value_parser = parse_rerun_url,
+          conflicts_with = "rerun_spawn")]
+    pub rerun_connect: Option<Option<String>>,
+    /// Start a local Rerun viewer listening on PORT (default 9876), or use the one already
+    /// there, and stream the run to it live. Combines with --rerun FILE.rrd.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "PORT", num_args = 0..=1)]
+    pub rerun_spawn: Option<Option<u16>>,
+    /// Memory limit of the live stream's queue in MiB: beyond 3/4 of it whole frames are left
+    /// out of the live stream (never out of the file) until the viewer catches up.
+    #[cfg(feature = "rerun")]
+    #[arg(long, value_name = "MIB", default_value_t = 256)]
+    pub rerun_buffer_mb: u64,
     /// Also write a PNG picture (LFFS) into `<out>/frames` every this many steps.
     #[cfg(feature = "render")]
     #[arg(long)]
@@ -74,21 +92,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         .clone()
         .or_else(|| scene.output.dir.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
-    let mut state: RunState = if a.resume {
-        let cp = run::checkpoint_path(&dir);
-        let s = run::resume(&cp)?;
-        if s.scene_text != text {
-            bail!(
-                "{}: the checkpoint was written by a different scene text than {file}; refusing to mix them",
-                cp.display()
-            );
-        }
-        eprintln!("resuming {} at step {}", cp.display(), s.world.step);
-        s
-    } else {
-        let (s, _) = run::start(&scene, &file, &text)?;
-        s
-    };
+    let mut state = open_state(&a, &scene, &file, &text, &dir)?;
     let w = &state.world;
     eprintln!(
         "{}: {} grains + {} plate spheres, dt = {:.3e} s ({:.2} × T_R), {} thread(s), output in {}",
@@ -100,8 +104,8 @@ pub fn run(a: RunArgs) -> Result<()> {
         rayon::current_num_threads(),
         dir.display()
     );
-    let plan = OutputPlan::from_scene(&scene, dir.clone(), !a.quiet);
-    run::install_interrupt_handler();
+    let plan = OutputPlan::from_scene(&scene, dir.clone());
+    progress::install_interrupt_handler();
     let t0 = std::time::Instant::now();
     #[cfg(feature = "render")]
     let frames_every = a.frames_every.filter(|&n| n > 0);
@@ -109,12 +113,19 @@ pub fn run(a: RunArgs) -> Result<()> {
     let frames_every: Option<u64> = None;
     let result = match frames_every {
         #[cfg(feature = "render")]
-        Some(every) => drive_with_frames(&mut state, &plan, a.steps, every, &dir.join("frames")),
+        Some(every) => drive_with_frames(
+            &mut state,
+            &plan,
+            a.steps,
+            every,
+            &dir.join("frames"),
+            !a.quiet,
+        ),
         _ => {
             #[cfg(feature = "rerun")]
             let r = drive_recorded(&mut state, &plan, &a, scene.output.timeseries_every)?;
             #[cfg(not(feature = "rerun"))]
-            let r = run::drive(&mut state, &plan, a.steps);
+            let r = run::drive_observed(&mut state, &plan, a.steps, &mut Progress::new(!a.quiet));
             r
         }
     };
@@ -129,6 +140,40 @@ pub fn run(a: RunArgs) -> Result<()> {
         let _ = crate::io::atomic_write(&crash, crate::io::dump_text(&state.snapshot()).as_bytes());
         bail!("{e}\n(the state at the failure is in {})", crash.display());
     }
+    let summary = summary(&scene, &state, wall);
+    crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
+    eprint!("{summary}");
+    Ok(())
+}
+
+/// The run state of `--resume` (the output folder's checkpoint, refused when another scene
+/// text wrote it) or a fresh one.
+fn open_state(
+    a: &RunArgs,
+    scene: &Scene,
+    file: &str,
+    text: &str,
+    dir: &std::path::Path,
+) -> Result<RunState> {
+    if a.resume {
+        let cp = run::checkpoint_path(dir);
+        let s = run::resume(&cp)?;
+        if s.scene_text != text {
+            bail!(
+                "{}: the checkpoint was written by a different scene text than {file}; refusing to mix them",
+                cp.display()
+            );
+        }
+        eprintln!("resuming {} at step {}", cp.display(), s.world.step);
+        Ok(s)
+    } else {
+        let (s, _) = run::start(scene, file, text)?;
+        Ok(s)
+    }
+}
+
+/// The text of `summary.txt`: steps, times, speed, compaction and the steady state.
+fn summary(scene: &Scene, state: &RunState, wall: f64) -> String {
     let mut summary = format!(
         "scene {}\nsteps {}\nsimulated time {:.6} s\nwall time {:.2} s\nparticle-steps/s {:.3e}\n",
         scene.name,
@@ -140,20 +185,52 @@ pub fn run(a: RunArgs) -> Result<()> {
     if let Some(c) = state.compaction_steps {
         summary += &format!("compaction steps {c}\n");
     }
-    if let Some(ss) = run::steady_state(&state.series, 0.1) {
+    if let Some(steady) = run::steady_state(&state.series, 0.1) {
         summary += &format!(
             "steady state from strain {:.2}: P_w = {:.4e} ± {:.2e} Pa, mu_eff = {:.4} ± {:.4} ({} samples)\n",
-            ss.strain, ss.p_mean, ss.p_std, ss.mu_mean, ss.mu_std, ss.samples
+            steady.strain,
+            steady.p_mean,
+            steady.p_std,
+            steady.mu_mean,
+            steady.mu_std,
+            steady.samples
         );
     }
-    crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
-    eprint!("{summary}");
-    Ok(())
+    summary
 }
 
-/// [`run::drive`], recording to the Rerun file of `--rerun` when given. Recording errors stop
-/// the recording (with a warning), not the run; the file is closed and renamed even when the
-/// run fails, so it shows the state up to the failure.
+/// A Rerun proxy URL, checked before the run starts (or the window opens).
+#[cfg(feature = "rerun")]
+pub(super) fn parse_rerun_url(text: &str) -> Result<String, String> {
+    crate::record::live::resolve_url(Some(text))
+}
+
+/// The live target of `--rerun-connect` / `--rerun-spawn`, if any.
+#[cfg(feature = "rerun")]
+pub fn live_options(
+    connect: Option<&Option<String>>,
+    spawn: Option<&Option<u16>>,
+    buffer_mb: u64,
+) -> Option<crate::record::live::LiveOptions> {
+    use crate::record::live::{LiveOptions, LiveTarget};
+    let target = match (connect, spawn) {
+        (Some(url), _) => LiveTarget::Connect(url.clone()),
+        (None, Some(port)) => LiveTarget::Spawn {
+            port: port.unwrap_or(rerun::DEFAULT_SERVER_PORT),
+        },
+        (None, None) => return None,
+    };
+    Some(LiveOptions {
+        buffer_bytes: buffer_mb.max(1).saturating_mul(1024 * 1024),
+        ..LiveOptions::new(target)
+    })
+}
+
+/// [`run::drive`], recording to the Rerun file of `--rerun` and/or streaming to the viewer of
+/// `--rerun-connect` / `--rerun-spawn` when given. Recording errors stop the recording (with a
+/// warning), not the run; a viewer that cannot be reached or goes away is one line, never a
+/// stop. The file is closed and renamed even when the run fails, so it shows the state up to
+/// the failure.
 #[cfg(feature = "rerun")]
 fn drive_recorded(
     state: &mut RunState,
@@ -161,10 +238,20 @@ fn drive_recorded(
     a: &RunArgs,
     series_every: u64,
 ) -> Result<Result<(), run::RunError>> {
-    use crate::record::{Coloring, RecordOptions, Recorder};
-    let Some(path) = &a.rerun else {
-        return Ok(run::drive(state, plan, a.steps));
-    };
+    use crate::record::{Coloring, RecordOptions, Recorder, live};
+    let live_opts = live_options(
+        a.rerun_connect.as_ref(),
+        a.rerun_spawn.as_ref(),
+        a.rerun_buffer_mb,
+    );
+    if a.rerun.is_none() && live_opts.is_none() {
+        return Ok(run::drive_observed(
+            state,
+            plan,
+            a.steps,
+            &mut Progress::new(!a.quiet),
+        ));
+    }
     let name = a.rerun_color.as_deref().unwrap_or("spin");
     let coloring = Coloring::from_name(name)
         .with_context(|| format!("--rerun-color {name}: expected `spin` or `vy`"))?;
@@ -181,7 +268,31 @@ fn drive_recorded(
             2000
         })
         .max(1);
-    let mut rec = Recorder::create(path)?;
+    let mut rec = match (&a.rerun, &live_opts) {
+        (Some(path), _) => {
+            let mut rec = Recorder::create(path)?;
+            if let Some(o) = &live_opts {
+                eprintln!("{}", rec.add_live(o));
+            }
+            rec
+        }
+        (None, Some(o)) => match live::Live::open(o, None) {
+            Ok((l, ev)) => {
+                eprintln!("{ev}");
+                Recorder::live_only(l)
+            }
+            Err(ev) => {
+                eprintln!("{ev}");
+                return Ok(run::drive_observed(
+                    state,
+                    plan,
+                    a.steps,
+                    &mut Progress::new(!a.quiet),
+                ));
+            }
+        },
+        (None, None) => unreachable!("returned above when neither a file nor a viewer is asked"),
+    };
     let mut rows = 0usize;
     let mut last_frame = None;
     let mut log = |rec: &mut Recorder, st: &RunState, force: bool| -> Result<()> {
@@ -194,31 +305,47 @@ fn drive_recorded(
             rec.log_snapshot(&st.snapshot(), &opts)?;
             last_frame = Some(step);
         }
+        for ev in rec.take_events() {
+            eprintln!("{ev}");
+        }
         Ok(())
     };
     let mut failed = log(&mut rec, state, true).err();
-    let mut observer = |st: &RunState| {
+    let record = run::OnStep(|st: &RunState| {
         if failed.is_none() {
             failed = log(&mut rec, st, false).err();
         }
-    };
-    let result = run::drive_observed(state, plan, a.steps, Some(&mut observer));
+    });
+    let result = run::drive_observed(state, plan, a.steps, &mut (record, Progress::new(!a.quiet)));
     if failed.is_none() {
         failed = log(&mut rec, state, true).err();
     }
     let (frames, nrows) = (rec.frames(), rec.rows());
-    let out = rec.finish()?;
+    let url = rec.live().map(|l| l.url().to_string());
+    let done = rec.finish()?;
+    for ev in &done.events {
+        eprintln!("{ev}");
+    }
     if let Some(e) = failed {
         eprintln!("warning: Rerun recording stopped early: {e:#}");
     }
-    eprintln!(
-        "Rerun recording {} ({frames} frames, {nrows} series rows)",
-        out.display()
-    );
+    if let Some(out) = &done.file {
+        eprintln!(
+            "Rerun recording {} ({frames} frames, {nrows} series rows)",
+            out.display()
+        );
+    }
+    if let (Some(url), Some(s)) = (url, done.live) {
+        eprintln!(
+            "Rerun live stream to {url}: {} messages sent, {} frames left out, {} messages dropped",
+            s.sent, s.frames_dropped, s.dropped
+        );
+    }
     Ok(result)
 }
 
-/// `run::drive` in chunks of `every` steps with an LFFS picture after each.
+/// `run::drive` in chunks of `every` steps with an LFFS picture after each (and a progress bar
+/// per chunk when `shown`).
 #[cfg(feature = "render")]
 fn drive_with_frames(
     state: &mut RunState,
@@ -226,6 +353,7 @@ fn drive_with_frames(
     max_steps: Option<u64>,
     every: u64,
     frames: &std::path::Path,
+    shown: bool,
 ) -> Result<(), run::RunError> {
     use crate::render::view::ViewOptions;
     let io = |e: std::io::Error| run::RunError::Io {
@@ -257,7 +385,7 @@ fn drive_with_frames(
             break;
         }
         let chunk = max_steps.map_or(every, |m| every.min(m - done));
-        run::drive(state, plan, Some(chunk))?;
+        run::drive_observed(state, plan, Some(chunk), &mut Progress::new(shown))?;
         done += chunk;
     }
     Ok(())

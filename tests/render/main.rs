@@ -4,7 +4,14 @@
 #[cfg(feature = "gui")]
 mod app;
 mod common;
+#[cfg(feature = "gui")]
+mod flow;
 mod frame;
 #[cfg(feature = "gui")]
 mod kittest;
+#[cfg(all(feature = "gui", feature = "rerun"))]
+mod kittest_rerun;
+#[cfg(all(feature = "gui", feature = "rerun"))]
+#[path = "../record/receiver.rs"]
+mod receiver;
 mod view;
