@@ -151,6 +151,11 @@ pub fn drive_observed(
         let r = state.row();
         state.series.push(r);
     }
+    // The generated state itself, when snapshots cover compaction.
+    if state.world.step == 0 && plan.snapshot_every > 0 && !plan.snapshot_shear_only {
+        let path = plan.dir.join("snap.0000000000.bin");
+        checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
+    }
     loop {
         if last_stage != state.stage {
             last_stage = state.stage;

@@ -1,5 +1,6 @@
 //! The stage logic: entering a stage sets the plates up for it; advancing steps the world and
-//! decides when the stage is over (compaction: two windows on target in a row).
+//! decides when the stage is over (compaction: two windows on target in a row; shear with
+//! compaction: its strain, the compaction test running alongside).
 
 use super::{RunError, RunState, observe};
 use crate::scene::Stage;
@@ -51,6 +52,47 @@ impl RunState {
                 }
             }
             Stage::Free { steps } => self.stage_total = steps,
+            Stage::ShearCompaction {
+                max_steps,
+                compaction_max_speed,
+                velocity,
+                ..
+            } => {
+                // A cap for the progress bar; the stage ends on its strain.
+                self.stage_total = max_steps;
+                self.shear_start_time = self.world.time;
+                self.shear_start_step = self.world.step;
+                if let Some(k) = self.servo_plate {
+                    let plate = &mut self.world.plates[k];
+                    plate.velocity.y = velocity;
+                    if let Some(s) = plate.servo.as_mut() {
+                        s.max_speed = compaction_max_speed;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The compaction test of the current stage is met: the servo takes the shear settings.
+    fn compacted_while_shearing(&mut self) {
+        let Some(Stage::ShearCompaction {
+            max_speed,
+            compacted,
+            ..
+        }) = self.stages.get_mut(self.stage)
+        else {
+            return;
+        };
+        *compacted = true;
+        let max_speed = *max_speed;
+        let (_, _, h, _) = observe(&self.world, self.servo_plate);
+        self.shear_height = h;
+        if let Some(k) = self.servo_plate
+            && let Some(s) = self.world.plates[k].servo.as_mut()
+        {
+            s.max_speed = max_speed;
+            s.approach = false;
+            s.floor_speed = 0.0;
         }
     }
 
@@ -60,7 +102,10 @@ impl RunState {
             return Ok(false);
         }
         if self.stage_step >= self.stage_total
-            && !matches!(self.stages[self.stage], Stage::Compaction { .. })
+            && !matches!(
+                self.stages[self.stage],
+                Stage::Compaction { .. } | Stage::ShearCompaction { .. }
+            )
         {
             self.stage += 1;
             self.enter_stage();
@@ -72,6 +117,9 @@ impl RunState {
             && self.world.step == at
         {
             self.world.vel[i] = glam::DVec3::splat(f64::NAN);
+        }
+        if let Stage::ShearCompaction { .. } = self.stages[self.stage] {
+            return self.advance_shear_compaction();
         }
         if let Stage::Compaction {
             tolerance,
@@ -107,6 +155,66 @@ impl RunState {
                     });
                 }
             }
+        }
+        Ok(!self.finished)
+    }
+
+    /// The stage logic of [`Stage::ShearCompaction`] after a step: strain, the compaction
+    /// test until it is met, the end.
+    fn advance_shear_compaction(&mut self) -> Result<bool, RunError> {
+        let (_, _, h, _) = observe(&self.world, self.servo_plate);
+        let dt = self.world.dt;
+        let v = self
+            .servo_plate
+            .map_or(0.0, |k| self.world.plates[k].velocity.y);
+        let Stage::ShearCompaction {
+            tolerance,
+            window_steps,
+            max_steps,
+            strain,
+            strain_so_far,
+            compacted,
+            ..
+        } = &mut self.stages[self.stage]
+        else {
+            return Ok(!self.finished);
+        };
+        if h > 0.0 {
+            *strain_so_far += v * dt / h;
+        }
+        let (tolerance, window_steps, max_steps) = (*tolerance, *window_steps, *max_steps);
+        let done = *strain_so_far >= *strain;
+        if !*compacted {
+            let k = self.servo_plate.unwrap_or(1);
+            let area = self.world.domain.area_normal_to(2);
+            let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
+            self.window_sum += self.world.plates[k].normal_stress(area);
+            self.window_n += 1;
+            if self.window_n >= window_steps {
+                let mean = self.window_sum / self.window_n as f64;
+                self.window_sum = 0.0;
+                self.window_n = 0;
+                if (mean - target).abs() <= tolerance * target {
+                    self.good_windows += 1;
+                } else {
+                    self.good_windows = 0;
+                }
+                if self.good_windows >= 2 {
+                    self.compaction_steps = Some(self.stage_step);
+                    self.compacted_while_shearing();
+                } else if self.stage_step >= max_steps {
+                    return Err(RunError::CompactionStalled {
+                        steps: self.stage_step,
+                        p_mean: mean,
+                        target,
+                        tolerance: 100.0 * tolerance,
+                    });
+                }
+            }
+        }
+        if done {
+            self.stage += 1;
+            self.enter_stage();
         }
         Ok(!self.finished)
     }

@@ -82,9 +82,14 @@ impl RunState {
 
     /// Sets the shear velocity of every shear stage, and of the plate when shearing now.
     pub fn set_shear_velocity(&mut self, velocity: f64) {
-        let in_shear = matches!(self.stages.get(self.stage), Some(Stage::Shear { .. }));
+        let in_shear = matches!(
+            self.stages.get(self.stage),
+            Some(Stage::Shear { .. } | Stage::ShearCompaction { .. })
+        );
         for stage in self.stages.iter_mut() {
-            if let Stage::Shear { velocity: v, .. } = stage {
+            if let Stage::Shear { velocity: v, .. } | Stage::ShearCompaction { velocity: v, .. } =
+                stage
+            {
                 *v = velocity;
             }
         }
@@ -100,6 +105,14 @@ impl RunState {
 
     /// Shear strain of the shear stage so far (its final value once a run ends in shear).
     pub fn strain(&self) -> f64 {
+        if let Some(Stage::ShearCompaction { strain_so_far, .. }) = self.stages.get(self.stage) {
+            return *strain_so_far;
+        }
+        if self.finished
+            && let Some(Stage::ShearCompaction { strain_so_far, .. }) = self.stages.last()
+        {
+            return *strain_so_far;
+        }
         let sheared_last = self.finished && matches!(self.stages.last(), Some(Stage::Shear { .. }));
         if (self.stage_kind() == StageKind::Shear || sheared_last) && self.shear_height > 0.0 {
             let v = self

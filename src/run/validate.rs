@@ -121,6 +121,35 @@ impl RunState {
                         ..
                     },
                 ) => same_bits(*strain, *s) && same_bits(*max_speed, *m),
+                // Its velocity may be changed live; its strain so far and its compaction test
+                // are its progress.
+                (
+                    Stage::ShearCompaction {
+                        tolerance,
+                        window_steps,
+                        max_steps,
+                        compaction_max_speed,
+                        strain,
+                        max_speed,
+                        ..
+                    },
+                    Stage::ShearCompaction {
+                        tolerance: t,
+                        window_steps: ws,
+                        max_steps: ms,
+                        compaction_max_speed: c,
+                        strain: s,
+                        max_speed: m,
+                        ..
+                    },
+                ) => {
+                    same_bits(*tolerance, *t)
+                        && window_steps == ws
+                        && max_steps == ms
+                        && same_bits(*compaction_max_speed, *c)
+                        && same_bits(*strain, *s)
+                        && same_bits(*max_speed, *m)
+                }
                 _ => a == b,
             });
         if !same {
@@ -152,6 +181,30 @@ impl RunState {
                     .iter()
                     .all(|x| *x >= 0.0 && x.is_finite()),
                 Stage::Free { .. } => true,
+                Stage::ShearCompaction {
+                    tolerance,
+                    window_steps,
+                    compaction_max_speed,
+                    strain,
+                    velocity,
+                    max_speed,
+                    strain_so_far,
+                    ..
+                } => {
+                    tolerance > 0.0
+                        && tolerance.is_finite()
+                        && window_steps >= 1
+                        && self.servo_plate.is_some()
+                        && [
+                            compaction_max_speed,
+                            strain,
+                            velocity,
+                            max_speed,
+                            strain_so_far,
+                        ]
+                        .iter()
+                        .all(|x| *x >= 0.0 && x.is_finite())
+                }
             };
             if !ok {
                 return Err(bad(format!("stage {k} is out of range: {st:?}")));
@@ -199,6 +252,26 @@ impl RunState {
             // explorer may have changed since.
             Stage::Shear { .. } => (self.stage_total, self.stage_total),
             Stage::Free { steps } => (steps, steps),
+            // It ends on its strain; until its compaction test is met, the test's cap holds.
+            Stage::ShearCompaction {
+                window_steps,
+                max_steps,
+                compacted,
+                ..
+            } => {
+                if !compacted && (self.window_n >= window_steps || self.good_windows > 1) {
+                    return Err(bad(format!(
+                        "compaction window {} of {window_steps} steps, {} good windows",
+                        self.window_n, self.good_windows
+                    )));
+                }
+                let cap = if compacted {
+                    u64::MAX
+                } else {
+                    max_steps.saturating_add(window_steps)
+                };
+                (max_steps, cap)
+            }
         };
         if self.stage_total != total || self.stage_step > step_cap {
             return Err(bad(format!(
@@ -208,7 +281,14 @@ impl RunState {
         }
         let past_compaction = self.stages[..self.stage]
             .iter()
-            .any(|s| matches!(s, Stage::Compaction { .. }));
+            .any(|s| matches!(s, Stage::Compaction { .. } | Stage::ShearCompaction { .. }))
+            || matches!(
+                self.stages.get(self.stage),
+                Some(Stage::ShearCompaction {
+                    compacted: true,
+                    ..
+                })
+            );
         if past_compaction != self.compaction_steps.is_some() {
             return Err(bad(format!(
                 "compaction steps {:?} at stage {}",

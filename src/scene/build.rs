@@ -2,7 +2,7 @@
 //! time step), then grains, walls, the time step and the stages. The checks that need the built
 //! geometry (box against interaction range, grains inside the walls) are made here.
 
-use super::{Built, DiameterIs, Scene, SceneError, Stage, WallKind};
+use super::{Built, DiameterIs, Scene, SceneError, ShearStart, Stage, WallKind};
 use crate::dem::packing::{
     bidisperse_radii, random_sequential, small_radius_from_mean_diameter, triangular_monolayer,
 };
@@ -357,9 +357,21 @@ impl Scene {
         Ok(time_step)
     }
 
-    /// Compaction then shear, or one free stage of `time.duration`.
+    /// Compaction then shear (or both at once with `shear.start = "with_compaction"`), or one
+    /// free stage of `time.duration`.
     pub fn stages(&self, dt: f64) -> Vec<Stage> {
         match &self.shear {
+            Some(s) if s.start == ShearStart::WithCompaction => vec![Stage::ShearCompaction {
+                tolerance: s.compaction_tolerance,
+                window_steps: ((s.compaction_window / dt).ceil() as u64).max(1),
+                max_steps: (s.compaction_max_time / dt).ceil() as u64,
+                compaction_max_speed: s.compaction_max_speed,
+                strain: s.strain,
+                velocity: s.velocity,
+                max_speed: s.servo_max_speed,
+                strain_so_far: 0.0,
+                compacted: false,
+            }],
             Some(s) => vec![
                 Stage::Compaction {
                     tolerance: s.compaction_tolerance,

@@ -60,6 +60,21 @@ pub enum Stage {
     },
     /// Plain integration for `steps`.
     Free { steps: u64 },
+    /// Shear from the first step while the servo compacts (`shear.start =
+    /// "with_compaction"`): the compaction test runs alongside; once it is met the servo takes
+    /// the shear settings. Ends when `strain_so_far` (∫ v / H dt since the stage began)
+    /// reaches `strain`.
+    ShearCompaction {
+        tolerance: f64,
+        window_steps: u64,
+        max_steps: u64,
+        compaction_max_speed: f64,
+        strain: f64,
+        velocity: f64,
+        max_speed: f64,
+        strain_so_far: f64,
+        compacted: bool,
+    },
 }
 
 impl Stage {
@@ -68,6 +83,13 @@ impl Stage {
             Stage::Compaction { .. } => StageKind::Compaction,
             Stage::Shear { .. } => StageKind::Shear,
             Stage::Free { .. } => StageKind::Free,
+            Stage::ShearCompaction { compacted, .. } => {
+                if *compacted {
+                    StageKind::Shear
+                } else {
+                    StageKind::Compaction
+                }
+            }
         }
     }
 }

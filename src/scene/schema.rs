@@ -168,8 +168,28 @@ pub struct ShearSpec {
     /// Give up compaction after this long, s.
     #[serde(default = "default_compaction_time")]
     pub compaction_max_time: f64,
-    /// Shear strain γ = v t / H to run after compaction.
+    /// Shear strain γ = v t / H to run after compaction (with `start = "with_compaction"`:
+    /// γ = ∫ v / H dt from step 0).
     pub strain: f64,
+    /// When the plate starts to shear: after compaction (the default), or from step 0 while
+    /// the servo compacts the generated packing (`"with_compaction"`).
+    #[serde(default, skip_serializing_if = "ShearStart::is_default")]
+    pub start: ShearStart,
+}
+
+/// When the top plate starts to shear.
+#[derive(Clone, Copy, Debug, Default, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShearStart {
+    #[default]
+    AfterCompaction,
+    WithCompaction,
+}
+
+impl ShearStart {
+    fn is_default(&self) -> bool {
+        *self == ShearStart::AfterCompaction
+    }
 }
 
 fn default_tolerance() -> f64 {

@@ -291,3 +291,25 @@ fn build_refusals_keep_their_messages() {
     }
     assert!(errs.is_empty(), "{errs}");
 }
+
+#[test]
+fn shear_start_with_compaction_builds_one_stage_and_an_unknown_start_is_refused() {
+    let text = DEFAULT_SCENE.replace("strain = 2.0", "strain = 2.0\nstart = \"with_compaction\"");
+    assert_ne!(text, DEFAULT_SCENE);
+    let s = Scene::parse(&text, "x.toml").unwrap();
+    assert_eq!(s.shear.as_ref().unwrap().start, ShearStart::WithCompaction);
+    let b = s.build("x.toml").unwrap();
+    assert!(matches!(
+        b.stages[..],
+        [Stage::ShearCompaction { strain, compacted: false, strain_so_far, .. }]
+            if strain == 2.0 && strain_so_far == 0.0
+    ));
+    assert_eq!(b.stages[0].kind(), StageKind::Compaction);
+    // The default stays two stages, and is not written out.
+    let d = Scene::parse(DEFAULT_SCENE, "default.toml").unwrap();
+    assert_eq!(d.shear.as_ref().unwrap().start, ShearStart::AfterCompaction);
+    assert!(!toml::to_string(&d).unwrap().contains("start"));
+    let bad = DEFAULT_SCENE.replace("strain = 2.0", "strain = 2.0\nstart = \"later\"");
+    let err = Scene::parse(&bad, "x.toml").unwrap_err().to_string();
+    assert!(err.starts_with("x.toml:") && err.contains("later"), "{err}");
+}

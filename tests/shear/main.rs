@@ -4,3 +4,4 @@ mod cell;
 mod checkpoints;
 mod reliability;
 mod scenes;
+mod with_compaction;

@@ -10,6 +10,7 @@ pub(super) fn render(r: &Report, opts: &AnalysisOptions) -> String {
     let mut m = String::new();
     overview(&mut m, r, opts);
     claims(&mut m, r);
+    m.push_str(&crate::analysis::referee_out::markdown(&r.referee));
     lffs_dynamics(&mut m, r);
     force_networks(&mut m, r);
     descriptors(&mut m, r);

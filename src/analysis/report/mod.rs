@@ -15,6 +15,7 @@ use super::AnalysisOptions;
 use super::claims::{self, Claim, FieldCorrelation};
 use super::network::Networks;
 use super::profile::{self, FieldDef, Profile};
+use super::referee::{Referee, referee};
 use super::series::{SnapshotRow, StrainSource, snapshot_strains};
 use super::stats::Moments;
 use super::structure::PairDistribution;
@@ -59,6 +60,8 @@ pub struct Report {
     pub steady_networks: Networks,
     pub gr: PairDistribution,
     pub coordination: Vec<f64>,
+    /// Claims 2 (both readings) and 3 (regions) as a referee tests them, and the history.
+    pub referee: Referee,
     pub files: Vec<PathBuf>,
 }
 
@@ -91,6 +94,19 @@ pub fn analyze(
             .map(|&k| &per.networks[k])
             .collect::<Vec<_>>(),
     );
+    // The grain-level forms of claims 2 and 3 stay in `correlations` and the tables; the
+    // verdicts come from the referee's readings.
+    let referee = referee(
+        snapshots,
+        &per.fields,
+        &per.bulks,
+        &per.rows,
+        &strains,
+        series,
+        &steady.snapshots,
+        &opts.thresholds,
+        &opts.regions,
+    );
     let claims = vec![
         claims::heterogeneity(
             &grain_pools.lffs,
@@ -98,8 +114,9 @@ pub fn analyze(
             &steady_profile.lffs_sem,
             &opts.thresholds,
         ),
-        change_with_shear(&per, &strains, &steady.snapshots, &grain_pools.lffs, opts),
-        claims::dynamics(&correlations),
+        referee.claim_2a.clone(),
+        referee.claim_2b.clone(),
+        referee.claim_3.clone(),
         claims::sfn_backbone(
             steady_networks.strong.count_share,
             steady_networks.strong.shear_share,
@@ -129,42 +146,11 @@ pub fn analyze(
         steady_reason: steady.reason,
         networks: per.networks.clone(),
         steady_networks,
+        referee,
         files: vec![],
     };
     write_outputs(&mut report, snapshots, &per, series, out, opts)?;
     Ok(report)
-}
-
-/// Claim 2: the bulk LFFS of the first snapshot against that of the steady pool.
-fn change_with_shear(
-    per: &PerSnapshot,
-    strains: &[f64],
-    steady: &[usize],
-    steady_lffs: &[f64],
-    opts: &AnalysisOptions,
-) -> Claim {
-    let first_lffs: Vec<f64> = per.bulks[0]
-        .iter()
-        .map(|&i| per.fields[0].lffs[i])
-        .collect();
-    let steady_strain = (
-        steady
-            .iter()
-            .map(|&k| strains[k])
-            .fold(f64::INFINITY, f64::min),
-        steady
-            .iter()
-            .map(|&k| strains[k])
-            .fold(f64::NEG_INFINITY, f64::max),
-    );
-    claims::change_with_shear(
-        &first_lffs,
-        strains[0],
-        steady_lffs,
-        steady_strain,
-        per.rows.len(),
-        &opts.thresholds,
-    )
 }
 
 /// Writes the tables, the figures (when asked) and `report.md`, in that order, and lists them
@@ -194,6 +180,7 @@ fn write_outputs(
     if opts.figures {
         figures::write_all(report, series, &mut put)?;
     }
+    crate::analysis::referee_out::write(&report.referee, &mut put, opts.figures)?;
     let md_path = put("report.md");
     report.files = files;
     let md = markdown::render(report, opts);
