@@ -126,35 +126,10 @@ impl RunState {
             window_steps,
             ..
         } = self.stages[self.stage]
+            && self.compaction_test(tolerance, window_steps, self.stage_total)?
         {
-            let k = self.servo_plate.unwrap_or(1);
-            let area = self.world.domain.area_normal_to(2);
-            let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
-            self.window_sum += self.world.plates[k].normal_stress(area);
-            self.window_n += 1;
-            if self.window_n >= window_steps {
-                let mean = self.window_sum / self.window_n as f64;
-                self.window_sum = 0.0;
-                self.window_n = 0;
-                // Two consecutive windows on target: the plate has settled, not just passed by.
-                if (mean - target).abs() <= tolerance * target {
-                    self.good_windows += 1;
-                } else {
-                    self.good_windows = 0;
-                }
-                if self.good_windows >= 2 {
-                    self.compaction_steps = Some(self.stage_step);
-                    self.stage += 1;
-                    self.enter_stage();
-                } else if self.stage_step >= self.stage_total {
-                    return Err(RunError::CompactionStalled {
-                        steps: self.stage_step,
-                        p_mean: mean,
-                        target,
-                        tolerance: 100.0 * tolerance,
-                    });
-                }
-            }
+            self.stage += 1;
+            self.enter_stage();
         }
         Ok(!self.finished)
     }
@@ -184,38 +159,54 @@ impl RunState {
         }
         let (tolerance, window_steps, max_steps) = (*tolerance, *window_steps, *max_steps);
         let done = *strain_so_far >= *strain;
-        if !*compacted {
-            let k = self.servo_plate.unwrap_or(1);
-            let area = self.world.domain.area_normal_to(2);
-            let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
-            self.window_sum += self.world.plates[k].normal_stress(area);
-            self.window_n += 1;
-            if self.window_n >= window_steps {
-                let mean = self.window_sum / self.window_n as f64;
-                self.window_sum = 0.0;
-                self.window_n = 0;
-                if (mean - target).abs() <= tolerance * target {
-                    self.good_windows += 1;
-                } else {
-                    self.good_windows = 0;
-                }
-                if self.good_windows >= 2 {
-                    self.compaction_steps = Some(self.stage_step);
-                    self.compacted_while_shearing();
-                } else if self.stage_step >= max_steps {
-                    return Err(RunError::CompactionStalled {
-                        steps: self.stage_step,
-                        p_mean: mean,
-                        target,
-                        tolerance: 100.0 * tolerance,
-                    });
-                }
-            }
+        let compacted = *compacted;
+        if !compacted && self.compaction_test(tolerance, window_steps, max_steps)? {
+            self.compacted_while_shearing();
         }
         if done {
             self.stage += 1;
             self.enter_stage();
         }
         Ok(!self.finished)
+    }
+
+    /// One step of the compaction test: the window mean of the wall pressure against P. True
+    /// when it is met now; reaching `max_steps` first is a stall.
+    fn compaction_test(
+        &mut self,
+        tolerance: f64,
+        window_steps: u64,
+        max_steps: u64,
+    ) -> Result<bool, RunError> {
+        let k = self.servo_plate.unwrap_or(1);
+        let area = self.world.domain.area_normal_to(2);
+        let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
+        self.window_sum += self.world.plates[k].normal_stress(area);
+        self.window_n += 1;
+        if self.window_n < window_steps {
+            return Ok(false);
+        }
+        let mean = self.window_sum / self.window_n as f64;
+        self.window_sum = 0.0;
+        self.window_n = 0;
+        // Two consecutive windows on target: the plate has settled, not just passed by.
+        if (mean - target).abs() <= tolerance * target {
+            self.good_windows += 1;
+        } else {
+            self.good_windows = 0;
+        }
+        if self.good_windows >= 2 {
+            self.compaction_steps = Some(self.stage_step);
+            return Ok(true);
+        }
+        if self.stage_step >= max_steps {
+            return Err(RunError::CompactionStalled {
+                steps: self.stage_step,
+                p_mean: mean,
+                target,
+                tolerance: 100.0 * tolerance,
+            });
+        }
+        Ok(false)
     }
 }
