@@ -165,7 +165,7 @@ fn open_state(
         }
         if let Some(why) = &r.refused {
             eprintln!("{why}");
-            let kept = r.settle(&dir)?;
+            let kept = r.settle(dir)?;
             eprintln!(
                 "falling back to the previous checkpoint{}",
                 kept.map(|k| format!(" (the refused one is kept as {})", k.display()))
