@@ -37,13 +37,16 @@ pub struct LagPoint {
     pub grains: f64,
 }
 
-fn matched(a: &Frame, b: &Frame) -> (Vec<f64>, Vec<f64>) {
-    let at: HashMap<u32, f64> = b
-        .ids
+/// A frame's values by grain id (built once per frame, looked up by every lag).
+fn by_id(f: &Frame) -> HashMap<u32, f64> {
+    f.ids
         .iter()
         .copied()
-        .zip(b.values.iter().copied())
-        .collect();
+        .zip(f.values.iter().copied())
+        .collect()
+}
+
+fn matched(a: &Frame, at: &HashMap<u32, f64>) -> (Vec<f64>, Vec<f64>) {
     a.ids
         .iter()
         .zip(&a.values)
@@ -56,12 +59,13 @@ fn matched(a: &Frame, b: &Frame) -> (Vec<f64>, Vec<f64>) {
 
 /// C at every lag 1..=max_lag (frames in strain order).
 pub fn autocorrelation(frames: &[Frame], max_lag: usize) -> Vec<LagPoint> {
+    let maps: Vec<_> = frames.iter().map(by_id).collect();
     let mut out = Vec::new();
     for lag in 1..=max_lag.min(frames.len().saturating_sub(1)) {
         let (mut cs, mut gs, mut n) = (0.0, 0.0, 0usize);
         let mut strain = 0.0;
         for k in 0..frames.len() - lag {
-            let (x, y) = matched(&frames[k], &frames[k + lag]);
+            let (x, y) = matched(&frames[k], &maps[k + lag]);
             let c = pearson(&x, &y);
             if c.is_finite() {
                 cs += c;
@@ -122,7 +126,7 @@ pub fn change_share(frames: &[Frame], points: &[LagPoint], strain: f64) -> Optio
     let mut rng = ChaCha8Rng::seed_from_u64(0x5eed_0002);
     let (mut big, mut big_rand, mut n) = (0usize, 0usize, 0usize);
     for k in 0..frames.len() - best.lag {
-        let (x, y) = matched(&frames[k], &frames[k + best.lag]);
+        let (x, y) = matched(&frames[k], &by_id(&frames[k + best.lag]));
         let s = sd(&frames[k]
             .values
             .iter()

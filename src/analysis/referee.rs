@@ -238,6 +238,7 @@ pub fn referee(
     strains: &[f64],
     series: Option<&[SeriesRow]>,
     steady: &[usize],
+    steady_pool: &[f64],
     th: &Thresholds,
     region_options: &RegionOptions,
 ) -> Referee {
@@ -250,9 +251,8 @@ pub fn referee(
             .filter(|v| v.is_finite())
             .collect()
     };
-    let steady_pool: Vec<f64> = steady.iter().flat_map(|&k| lffs_of(k)).collect();
     let times: Vec<f64> = snaps.iter().map(|s| s.time).collect();
-    let claim_2a = claim_2a(&lffs_of, &stages, strains, &times, steady, &steady_pool, th);
+    let claim_2a = claim_2a(&lffs_of, &stages, strains, &times, steady, steady_pool, th);
 
     // Reading (b): the bulk grains of the steady snapshots, by id.
     let frames: Vec<Frame> = steady

@@ -17,7 +17,7 @@ pub const COMPACTED_DEFAULT: &[u8] =
     include_bytes!("../../assets/default-compacted/checkpoint.bin");
 
 /// The name the embedded default scene goes by (as for `fivefold run` without a file).
-pub const DEFAULT_FILE: &str = "default.toml (embedded)";
+pub use crate::scene::DEFAULT_SCENE_FILE as DEFAULT_FILE;
 
 /// The shipped compacted state of the default scene, or why it cannot be used (then the
 /// window starts loose).
@@ -46,8 +46,8 @@ pub fn write_compacted(scene_text: &str, file: &str, dir: &Path) -> Result<RunSt
         ..OutputPlan::from_scene(&scene, dir.to_path_buf())
     };
     // A checkpoint already there would be kept beside the new one as the previous.
-    for old in ["checkpoint.bin", "checkpoint.prev.bin"] {
-        let p = dir.join(old);
+    let current = run::checkpoint_path(dir);
+    for p in [crate::io::checkpoint::previous_path(&current), current] {
         if p.exists() {
             std::fs::remove_file(&p).with_context(|| format!("{}: cannot replace", p.display()))?;
         }

@@ -183,7 +183,7 @@ fn render_dump(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<V
     if frames.is_empty() {
         bail!("{}: no frames", path.display());
     }
-    let material = Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?.material();
+    let material = Scene::parse(DEFAULT_SCENE, crate::scene::DEFAULT_SCENE_FILE)?.material();
     let b = bar(frames.len() as u64, a.quiet, "frames");
     for (k, f) in frames.iter().enumerate() {
         let s = crate::analysis::snapshot_from_dump(f, &material);
@@ -209,8 +209,8 @@ fn render_scene(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<
     }
     let (scene, file, text) = if a.input == "default" {
         (
-            Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?,
-            "default.toml (embedded)".to_string(),
+            Scene::parse(DEFAULT_SCENE, crate::scene::DEFAULT_SCENE_FILE)?,
+            crate::scene::DEFAULT_SCENE_FILE.to_string(),
             DEFAULT_SCENE.to_string(),
         )
     } else {

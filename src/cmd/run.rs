@@ -77,8 +77,8 @@ fn load_scene(path: Option<&PathBuf>) -> Result<(Scene, String, String)> {
             Ok((scene, file, text))
         }
         None => Ok((
-            Scene::parse(DEFAULT_SCENE, "default.toml (embedded)")?,
-            "default.toml (embedded)".into(),
+            Scene::parse(DEFAULT_SCENE, crate::scene::DEFAULT_SCENE_FILE)?,
+            crate::scene::DEFAULT_SCENE_FILE.into(),
             DEFAULT_SCENE.into(),
         )),
     }

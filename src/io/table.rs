@@ -32,6 +32,13 @@ pub fn header<T: Deserialize<'static>>() -> &'static [&'static str] {
     names.unwrap_or(&[])
 }
 
+/// The cells of one record, in header order.
+pub fn values<T: Serialize>(row: &T) -> Result<Vec<f64>, ValueError> {
+    let mut values = Vec::new();
+    row.serialize(RowSerializer(&mut values))?;
+    Ok(values)
+}
+
 /// A CSV table of `rows` under the header of `T`.
 pub fn to_csv<T: Serialize + Deserialize<'static>>(rows: &[T]) -> Result<Csv, ValueError> {
     let mut csv = Csv::new(header::<T>());

@@ -23,9 +23,13 @@ pub fn write_checkpoint(state: &RunState, plan: &OutputPlan) -> Result<(), RunEr
 /// Loads a checkpoint (checked and validated before anything else touches it) and restores
 /// scratch buffers.
 pub fn resume(path: &Path) -> Result<RunState, CheckpointError> {
-    let mut s: RunState = checkpoint::load(path)?;
+    checkpoint::load(path).map(restored)
+}
+
+/// A decoded state with its scratch buffers refitted.
+fn restored(mut s: RunState) -> RunState {
     s.world.after_load();
-    Ok(s)
+    s
 }
 
 /// A state to continue from, and where it came from.
@@ -59,9 +63,7 @@ pub enum ResumeError {
 
 /// Decodes, checks and validates a checkpoint held in memory, and restores scratch buffers.
 pub fn resume_bytes(file: &str, bytes: &[u8]) -> Result<RunState, CheckpointError> {
-    let mut s: RunState = checkpoint::decode(file, bytes)?;
-    s.world.after_load();
-    Ok(s)
+    checkpoint::decode(file, bytes).map(restored)
 }
 
 /// The state to continue the run in `dir` from: `checkpoint.bin`, or else

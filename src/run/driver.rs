@@ -201,17 +201,20 @@ pub fn drive_observed(
             observer.row_added(&r);
             state.series.push(r);
         }
+        // One snapshot for the dump and the snapshot file of the same step.
+        let mut snap = None;
         if plan.dump_every > 0 && step.is_multiple_of(plan.dump_every) {
+            let snap = snap.get_or_insert_with(|| state.snapshot());
             let path = plan.dir.join(format!("dump.{step:010}.txt"));
-            atomic_write(&path, crate::io::dump_text(&state.snapshot()).as_bytes())
-                .map_err(io_err(&path))?;
+            atomic_write(&path, crate::io::dump_text(snap).as_bytes()).map_err(io_err(&path))?;
         }
         if plan.snapshot_every > 0
             && step.is_multiple_of(plan.snapshot_every)
             && (!plan.snapshot_shear_only || state.stage_kind() == StageKind::Shear)
         {
             let path = plan.dir.join(format!("snap.{step:010}.bin"));
-            checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
+            let snap = snap.get_or_insert_with(|| state.snapshot());
+            checkpoint::save(&path, snap).map_err(io_err(&path))?;
         }
         if (plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every))
             || plan

@@ -302,20 +302,8 @@ impl RunState {
     fn check_series(&self) -> Result<(), InvalidState> {
         let mut last: Option<&SeriesRow> = None;
         for (k, r) in self.series.iter().enumerate() {
-            let finite = [
-                r.time,
-                r.strain,
-                r.p_wall,
-                r.height,
-                r.tau,
-                r.mu_eff,
-                r.kinetic,
-                r.coordination,
-                r.phi,
-                r.plate_vz,
-            ]
-            .iter()
-            .all(|x| x.is_finite());
+            // Every cell of the row's schema (step and stage code are finite by type).
+            let finite = crate::io::table::values(r).is_ok_and(|v| v.iter().all(|x| x.is_finite()));
             let ordered = last.is_none_or(|l| l.step < r.step && l.stage.code() <= r.stage.code());
             if !finite || !ordered || r.step > self.world.step {
                 return Err(bad(format!(

@@ -19,6 +19,8 @@ use std::path::{Path, PathBuf};
 
 /// The scene that `fivefold` runs when given no file.
 pub const DEFAULT_SCENE: &str = include_str!("../../configs/default.toml");
+/// The name errors and checkpoints give the embedded default scene.
+pub const DEFAULT_SCENE_FILE: &str = "default.toml (embedded)";
 
 /// A scene problem, naming the file, the key and the reason.
 #[derive(Debug, thiserror::Error)]

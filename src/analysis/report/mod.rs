@@ -104,6 +104,8 @@ pub fn analyze(
         &strains,
         series,
         &steady.snapshots,
+        // The bulk LFFS of the steady snapshots, already pooled for claim 1.
+        &grain_pools.lffs,
         &opts.thresholds,
         &opts.regions,
     );

@@ -70,7 +70,8 @@ impl Sim {
         let (scene, error) = match Scene::parse(&scene_text, &file) {
             Ok(s) => (s, None),
             Err(e) => (
-                Scene::parse(DEFAULT_SCENE, "default.toml (embedded)").expect("default scene"),
+                Scene::parse(DEFAULT_SCENE, crate::scene::DEFAULT_SCENE_FILE)
+                    .expect("default scene"),
                 Some(format!("{e}; showing the default scene")),
             ),
         };
