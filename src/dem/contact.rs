@@ -50,10 +50,16 @@ pub fn pair_params(
     }
 }
 
+/// The Hertz spring alone, k_n δ^{3/2}.
+#[inline(always)]
+pub fn normal_elastic_force(p: &PairParams, overlap: f64, sqrt_overlap: f64) -> f64 {
+    p.kn * overlap * sqrt_overlap
+}
+
 /// Eq. 1 as a repulsive magnitude: k_n δ^{3/2} + η_n δ^{1/4} δ̇, clamped at zero (no attraction).
 #[inline(always)]
 pub fn normal_force(p: &PairParams, overlap: f64, sqrt_overlap: f64, overlap_rate: f64) -> f64 {
-    let elastic = p.kn * overlap * sqrt_overlap;
+    let elastic = normal_elastic_force(p, overlap, sqrt_overlap);
     let damping = p.eta_n * sqrt_overlap.sqrt() * overlap_rate;
     (elastic + damping).max(0.0)
 }
@@ -150,6 +156,32 @@ pub fn contact_force(
     out
 }
 
+/// What one contact evaluation dissipates over a step dt, J (SPEC §7), from the work its force
+/// does. In velocity Verlet a force evaluated at step k does exactly F_k·v_k dt on the grains,
+/// v_k the synchronised velocities (after the second half kick), so `v_rel` is the relative
+/// contact-point velocity at those.
+/// - normal: the work of the non-elastic part of F_n, (F_n − k_n δ^{3/2}) δ̇ dt: Tsuji damping,
+///   or, where the no-attraction clamp holds F_n at zero, the spring energy it takes away;
+/// - tangential: the work the tangential force absorbs less what its spring stored over the
+///   step (`spring_stored`, the change of ½ k_t δ^{1/2} |ξ|² at this δ): damping while sticking,
+///   Coulomb sliding when capped.
+///
+/// Returns (normal, tangential).
+#[inline(always)]
+pub fn contact_dissipation(
+    normal: f64,
+    elastic: f64,
+    tangential: DVec3,
+    spring_stored: f64,
+    n: DVec3,
+    v_rel: DVec3,
+    dt: f64,
+) -> (f64, f64) {
+    let d_n = (normal - elastic) * v_rel.dot(n) * dt;
+    let d_t = -tangential.dot(v_rel) * dt - spring_stored;
+    (d_n, d_t)
+}
+
 /// Distance from a grain's centre to the contact point: the centre of the overlap lens. Using
 /// R − δ/2 on both sides (their sum is the centre distance) makes the relative velocity of a
 /// rigidly rotating pair exactly zero (objectivity); it differs from R by δ/2R ≈ 1e-3.
@@ -187,6 +219,29 @@ mod tests {
         assert_eq!(normal_force(&p, d, d.sqrt(), -100.0), 0.0);
         // Approach adds damping.
         assert!(normal_force(&p, d, d.sqrt(), 0.1) > f);
+    }
+
+    #[test]
+    fn dissipation_is_the_work_of_damping_and_of_friction_beyond_the_spring() {
+        let p = params();
+        let (d, dt): (f64, f64) = (1e-5, 1e-6);
+        let el = normal_elastic_force(&p, d, d.sqrt());
+        // Approach at 0.2 m/s: the damping part (F_n − F_el) dissipates η δ^{1/4} v² dt.
+        let v = 0.2;
+        let f = normal_force(&p, d, d.sqrt(), v);
+        let (dn, dt_) = contact_dissipation(f, el, DVec3::ZERO, 0.0, DVec3::Z, v * DVec3::Z, dt);
+        let want = p.eta_n * d.powf(0.25) * v * v * dt;
+        assert!((dn - want).abs() < 1e-12 * want && dt_ == 0.0);
+        // Clamped separation: F_n = 0, the spring energy F_el |v| dt is lost.
+        let (dn, _) = contact_dissipation(0.0, el, DVec3::ZERO, 0.0, DVec3::Z, -v * DVec3::Z, dt);
+        assert!((dn - el * v * dt).abs() < 1e-12 * dn);
+        // Friction opposing sliding at 1 m/s with a spring that stored nothing: all is lost.
+        let ft = DVec3::new(-0.3, 0.0, 0.0);
+        let (_, dtan) = contact_dissipation(1.0, el, ft, 0.0, DVec3::Z, DVec3::X, dt);
+        assert!((dtan - 0.3 * dt).abs() < 1e-15);
+        // A spring that stored all the work dissipates nothing.
+        let (_, dtan) = contact_dissipation(1.0, el, ft, 0.3 * dt, DVec3::Z, DVec3::X, dt);
+        assert!(dtan.abs() < 1e-18);
     }
 
     #[test]

@@ -4,6 +4,7 @@ pub mod blocks;
 pub mod contact;
 pub mod domain;
 pub mod invariants;
+pub mod ledger;
 pub mod material;
 pub mod neighbor;
 pub mod packing;

@@ -39,6 +39,12 @@ pub struct ImpactResult {
     pub wall_seconds: f64,
     /// Largest total energy seen relative to the initial energy (1 for an elastic impact).
     pub max_energy_ratio: f64,
+    /// Kinetic + elastic energy before the impact less after it, J.
+    pub energy_lost: f64,
+    /// What the energy ledger measured as dissipated over the impact, less the stiffening of
+    /// the tangential springs (their energy source without work), J: equal to `energy_lost`
+    /// when the ledger closes.
+    pub dissipated: f64,
 }
 
 impl Impact {
@@ -120,6 +126,7 @@ impl Impact {
         }
         w.limits.max_overlap_ratio = 1.0;
         w.prepare();
+        w.start_energy_ledger();
         let energy = |w: &World| -> f64 { w.kinetic_energy() + contact_energy(w) };
         let e0 = energy(&w);
         let overlap = |w: &World| -> f64 {
@@ -171,6 +178,10 @@ impl Impact {
         }
         res.wall_seconds = t0.elapsed().as_secs_f64();
         res.steps = w.step;
+        res.energy_lost = e0 - energy(&w);
+        res.dissipated = w
+            .energy_ledger()
+            .map_or(f64::NAN, |l| l.dissipation() - l.stiffening);
         res.contact_time = match (t_start, t_end) {
             (Some(a), Some(b)) => b - a,
             _ => f64::NAN,

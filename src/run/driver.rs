@@ -3,6 +3,7 @@
 //! nothing: progress bars and Ctrl-C belong to the command that attaches an observer.
 
 use super::checkpoint::write_checkpoint;
+use super::energy_log::EnergyLog;
 use super::{RunError, RunState, SeriesRow, StageKind, io_err};
 use crate::io::{atomic_write, checkpoint};
 use crate::scene::Scene;
@@ -20,6 +21,8 @@ pub struct OutputPlan {
     pub checkpoint_wall: Option<Duration>,
     pub snapshot_every: u64,
     pub snapshot_shear_only: bool,
+    /// Steps between rows of the energy series (0: the energy ledger stays off).
+    pub energy_every: u64,
 }
 
 impl OutputPlan {
@@ -33,6 +36,7 @@ impl OutputPlan {
             checkpoint_wall: minutes(scene.output.checkpoint_minutes),
             snapshot_every: scene.output.snapshot_every,
             snapshot_shear_only: scene.output.snapshot_shear_only,
+            energy_every: scene.output.energy_every,
         }
     }
 }
@@ -156,6 +160,7 @@ pub fn drive_observed(
         let path = plan.dir.join("snap.0000000000.bin");
         checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
     }
+    let mut energy = EnergyLog::open(state, &plan.dir, plan.energy_every)?;
     loop {
         if last_stage != state.stage {
             last_stage = state.stage;
@@ -227,6 +232,9 @@ pub fn drive_observed(
         }
         if step.is_multiple_of(keep_every) {
             last_good = Some(Box::new(state.clone()));
+        }
+        if let Some(log) = energy.as_mut() {
+            log.step(state, !going)?;
         }
         observer.stepped(state);
         if !going {

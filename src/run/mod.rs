@@ -10,6 +10,7 @@
 
 mod checkpoint;
 mod driver;
+mod energy_log;
 mod flow;
 mod stages;
 mod state;

@@ -244,6 +244,10 @@ pub struct OutputSpec {
     /// Snapshots only during shear (after compaction).
     #[serde(default = "yes")]
     pub snapshot_shear_only: bool,
+    /// Steps between rows of `energy.csv` (plate work, dissipation by mechanism and network,
+    /// kinetic and elastic energy); 0: the energy ledger stays off and costs nothing.
+    #[serde(default)]
+    pub energy_every: u64,
 }
 
 fn yes() -> bool {
@@ -268,6 +272,7 @@ impl Default for OutputSpec {
             checkpoint_minutes: default_checkpoint_minutes(),
             snapshot_every: 0,
             snapshot_shear_only: true,
+            energy_every: 0,
         }
     }
 }

@@ -19,6 +19,7 @@ fn quiet_plan(dir: &std::path::Path, series_every: u64) -> OutputPlan {
         checkpoint_wall: None,
         snapshot_every: 0,
         snapshot_shear_only: true,
+        energy_every: 0,
     }
 }
 
@@ -45,7 +46,10 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
     let dir = tempfile::tempdir().unwrap();
     let mut s = state(SMOKE);
     let n0 = s.world.n_free;
-    let plan = quiet_plan(dir.path(), 50);
+    let plan = OutputPlan {
+        energy_every: 50,
+        ..quiet_plan(dir.path(), 50)
+    };
     let mut profiles: Vec<Vec<f64>> = vec![];
     // Drive in slices so containment is checked all along.
     loop {
@@ -118,6 +122,65 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
         avg[0] < 0.5 * v0 && avg[nb - 1] > 0.5 * v0 && avg[nb - 1] - avg[0] > 0.4 * v0,
         "profile must span 0 → v_y0: {avg:?}"
     );
+    // The energy balance over steady shear, from measured terms (SPEC §7): within 1 %.
+    let rows = fivefold::energy::read_energy(&dir.path().join("energy.csv")).unwrap();
+    let (a, b) = fivefold::energy::stretch(&rows, StageKind::Shear, ss.strain.max(1.0))
+        .expect("an energy stretch over steady shear");
+    let bal = fivefold::energy::balance(&rows[a], &rows[b]).unwrap();
+    println!(
+        "energy balance over strain {:.2}–{:.2}: {bal:#?}",
+        bal.strain.0, bal.strain.1
+    );
+    assert!(bal.work > 0.0 && bal.residual.abs() < 0.01, "{bal:?}");
+    assert!(bal.normal_damping > 0.0 && bal.sliding > 0.0 && bal.tangential_damping > 0.0);
+    assert!(bal.weak > 0.0 && bal.strong > 0.0, "{bal:?}");
+    // In steady shear the plates' work goes into dissipation, not into storage.
+    assert!(
+        (bal.d_kinetic + bal.d_elastic).abs() < 0.1 * bal.work,
+        "{bal:?}"
+    );
+}
+
+fn bits(v: &[glam::DVec3]) -> Vec<u64> {
+    v.iter()
+        .flat_map(|x| x.to_array().map(f64::to_bits))
+        .collect()
+}
+
+#[test]
+fn the_energy_ledger_changes_no_bit_and_no_thread_count_changes_it() {
+    let run = |energy_every: u64, threads: usize| {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = state(SMOKE);
+        let plan = OutputPlan {
+            energy_every,
+            ..quiet_plan(dir.path(), 50)
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| run::drive(&mut s, &plan, Some(1500)).unwrap());
+        let energy = std::fs::read(dir.path().join("energy.csv")).ok();
+        (s, energy)
+    };
+    let (off, none) = run(0, 2);
+    let (on, energy) = run(100, 2);
+    let (on1, energy1) = run(100, 1);
+    assert!(none.is_none());
+    for s in [&on, &on1] {
+        assert_eq!(bits(&s.world.pos), bits(&off.world.pos));
+        assert_eq!(bits(&s.world.vel), bits(&off.world.vel));
+        assert_eq!(bits(&s.world.omega), bits(&off.world.omega));
+    }
+    let energy = energy.expect("energy.csv written");
+    assert_eq!(
+        Some(&energy),
+        energy1.as_ref(),
+        "the ledger depends on the threads"
+    );
+    // 1500 steps, a row every 100 from step 0.
+    assert_eq!(String::from_utf8(energy).unwrap().lines().count(), 1 + 16);
 }
 
 /// The plate's vertical speed over the shear stage, split in windows: its r.m.s. must not grow.

@@ -20,6 +20,7 @@ fn the_plate_shears_from_the_first_step_and_the_strain_counts_the_shrinking_gap(
         checkpoint_every: 0,
         snapshot_every: 1000,
         snapshot_shear_only: false,
+        energy_every: 0,
         checkpoint_wall: None,
     };
     run::drive(&mut s, &plan, Some(200)).unwrap();

@@ -8,7 +8,11 @@
 use super::World;
 use super::kinds::ParamSource;
 use crate::dem::blocks::{MERGE_CHUNK, PairBlocks};
-use crate::dem::contact::{contact_arm, contact_force, pair_params};
+use crate::dem::contact::{
+    ContactForce, PairParams, contact_arm, contact_force, normal_elastic_force, pair_params,
+    tangential_elastic_energy,
+};
+use crate::dem::ledger::LedgerPair;
 use crate::dem::neighbor::{NO_SHIFT, Pair};
 use glam::DVec3;
 use rayon::prelude::*;
@@ -32,6 +36,8 @@ pub(super) struct ChunkStats {
     pub worst_pair: usize,
     /// Number of touching pairs.
     pub contacts: usize,
+    /// Σ F_n over them (summed only while the energy ledger is on).
+    pub normal_sum: f64,
 }
 
 impl ChunkStats {
@@ -47,6 +53,7 @@ impl ChunkStats {
             max_ratio,
             worst_pair,
             contacts: a.contacts + b.contacts,
+            normal_sum: a.normal_sum + b.normal_sum,
         }
     }
 }
@@ -63,7 +70,15 @@ impl World {
     pub(super) fn force_stage(&mut self, kick: bool) -> ChunkStats {
         self.fit_workspace();
         let t0 = Instant::now();
-        let stats = self.pair_forces();
+        let stats = match self.ledger.as_ref().map(|l| l.threshold) {
+            None => self.pair_forces::<false>(0.0),
+            Some(threshold) => self.pair_forces::<true>(threshold),
+        };
+        if let Some(l) = self.ledger.as_mut()
+            && stats.contacts > 0
+        {
+            l.threshold = stats.normal_sum / stats.contacts as f64;
+        }
         self.last_contacts = stats.contacts;
         let t1 = Instant::now();
         self.stage_times.pairs += t1 - t0;
@@ -75,8 +90,9 @@ impl World {
 
     /// Pair forces, each block scattering into its own slots (the workspace must fit the list,
     /// see [`World::fit_workspace`]): records each pair's force and contact, advances the
-    /// springs, and returns the deepest overlap and the number of contacts.
-    pub(super) fn pair_forces(&mut self) -> ChunkStats {
+    /// springs, and returns the deepest overlap and the number of contacts. With `LEDGER`, each
+    /// contact's force is also recorded for the energy ledger (strong: F_n > `threshold`).
+    pub(super) fn pair_forces<const LEDGER: bool>(&mut self, threshold: f64) -> ChunkStats {
         let ctx = PairContext {
             shifts: &self.nlist.shifts,
             pos: &self.pos,
@@ -96,6 +112,7 @@ impl World {
             pf: &mut self.ws.pair_f,
             touch: &mut self.ws.pair_touch,
             spr: self.tangential.then_some(&mut self.springs[..]),
+            rec: LEDGER.then_some(&mut self.ws.ledger_pairs[..]),
         };
         all.run(plan, rows, &|b, v: BlockSpan| {
             let (a, e) = plan.rows(b);
@@ -105,6 +122,7 @@ impl World {
                 pf,
                 touch,
                 mut spr,
+                mut rec,
                 ..
             } = v;
             acc.fill([DVec3::ZERO; 2]);
@@ -121,7 +139,17 @@ impl World {
                     let k = g - k0;
                     let pair = pairs[g];
                     let spring = spr.as_deref_mut().map(|s| &mut s[k]);
-                    match ctx.eval(&me, pair, &params, spring, touch[k] != 0, g, &mut st) {
+                    let record = rec.as_deref_mut().map(|r| (&mut r[k], threshold));
+                    match ctx.eval::<LEDGER>(
+                        &me,
+                        pair,
+                        &params,
+                        spring,
+                        touch[k] != 0,
+                        g,
+                        record,
+                        &mut st,
+                    ) {
                         Some(o) => {
                             let lj = local_j[g] as usize;
                             fi += o.f;
@@ -190,7 +218,8 @@ impl World {
         }
     }
 
-    /// Grain–plane contacts (a plane is an infinitely heavy, infinitely large sphere).
+    /// Grain–plane contacts (a plane is an infinitely heavy, infinitely large sphere). With the
+    /// ledger on, each contact is recorded for its pass (planes belong to neither network).
     fn plane_forces(&mut self) {
         let n = self.n_free;
         let np = self.planes.len();
@@ -199,12 +228,19 @@ impl World {
         let planes = &self.planes;
         let (pos, vel, omega, radius, mass) =
             (&self.pos, &self.vel, &self.omega, &self.radius, &self.mass);
-        let one = |i: usize, f: &mut DVec3, t: &mut DVec3, mut spr: Option<&mut [DVec3]>| {
+        let one = |i: usize,
+                   f: &mut DVec3,
+                   t: &mut DVec3,
+                   mut spr: Option<&mut [DVec3]>,
+                   mut rec: Option<&mut [LedgerPair]>| {
             for (w, plane) in planes.iter().enumerate() {
                 let (overlap, nrm) = plane.overlap(pos[i], radius[i]);
                 if overlap <= 0.0 {
                     if let Some(s) = spr.as_deref_mut() {
                         s[w] = DVec3::ZERO;
+                    }
+                    if let Some(r) = rec.as_deref_mut() {
+                        r[w] = LedgerPair::default();
                     }
                     continue;
                 }
@@ -219,6 +255,7 @@ impl World {
                 );
                 let arm = contact_arm(radius[i], overlap);
                 let v_rel = vel[i] + arm * omega[i].cross(nrm);
+                let old = spr.as_deref().map(|s| s[w]);
                 let c = contact_force(
                     &p,
                     nrm,
@@ -229,23 +266,42 @@ impl World {
                 );
                 *f += c.force;
                 *t += arm * nrm.cross(c.tangential);
+                if let Some(r) = rec.as_deref_mut() {
+                    let springs = old.zip(spr.as_deref().map(|s| s[w]));
+                    let rate = v_rel.dot(nrm);
+                    r[w] = ledger_record(&p, overlap, rate, dt, &c, springs, f64::INFINITY);
+                }
             }
         };
         let force = &mut self.force[..n];
         let torque = &mut self.torque[..n];
-        if self.tangential {
-            force
+        let springs = &mut self.plane_springs;
+        let recs = &mut self.ws.plane_ledger;
+        match (self.tangential, self.ledger.is_some()) {
+            (true, false) => force
                 .par_iter_mut()
                 .zip(torque.par_iter_mut())
-                .zip(self.plane_springs.par_chunks_mut(np))
+                .zip(springs.par_chunks_mut(np))
                 .enumerate()
-                .for_each(|(i, ((f, t), s))| one(i, f, t, Some(s)));
-        } else {
-            force
+                .for_each(|(i, ((f, t), s))| one(i, f, t, Some(s), None)),
+            (false, false) => force
                 .par_iter_mut()
                 .zip(torque.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, (f, t))| one(i, f, t, None));
+                .for_each(|(i, (f, t))| one(i, f, t, None, None)),
+            (true, true) => force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .zip(springs.par_chunks_mut(np))
+                .zip(recs.par_chunks_mut(np))
+                .enumerate()
+                .for_each(|(i, (((f, t), s), r))| one(i, f, t, Some(s), Some(r))),
+            (false, true) => force
+                .par_iter_mut()
+                .zip(torque.par_iter_mut())
+                .zip(recs.par_chunks_mut(np))
+                .enumerate()
+                .for_each(|(i, ((f, t), r))| one(i, f, t, None, Some(r))),
         }
     }
 }
@@ -257,6 +313,7 @@ struct BlockSpan<'a> {
     pf: &'a mut [DVec3],
     touch: &'a mut [u8],
     spr: Option<&'a mut [DVec3]>,
+    rec: Option<&'a mut [LedgerPair]>,
 }
 
 impl BlockSpan<'_> {
@@ -280,19 +337,15 @@ impl BlockSpan<'_> {
                 let (acc_l, acc_r) = self.acc.split_at_mut(s);
                 let (pf_l, pf_r) = self.pf.split_at_mut(k);
                 let (touch_l, touch_r) = self.touch.split_at_mut(k);
-                let (spr_l, spr_r) = match self.spr {
-                    Some(x) => {
-                        let (l, r) = x.split_at_mut(k);
-                        (Some(l), Some(r))
-                    }
-                    None => (None, None),
-                };
+                let (spr_l, spr_r) = split_opt(self.spr, k);
+                let (rec_l, rec_r) = split_opt(self.rec, k);
                 let left = BlockSpan {
                     blocks: b0..mid,
                     acc: acc_l,
                     pf: pf_l,
                     touch: touch_l,
                     spr: spr_l,
+                    rec: rec_l,
                 };
                 let right = BlockSpan {
                     blocks: mid..b1,
@@ -300,11 +353,23 @@ impl BlockSpan<'_> {
                     pf: pf_r,
                     touch: touch_r,
                     spr: spr_r,
+                    rec: rec_r,
                 };
                 let (a, b) = rayon::join(|| left.run(plan, rows, f), || right.run(plan, rows, f));
                 ChunkStats::merge(a, b)
             }
         }
+    }
+}
+
+/// An optional slice cut at `k`.
+fn split_opt<T>(x: Option<&mut [T]>, k: usize) -> (Option<&mut [T]>, Option<&mut [T]>) {
+    match x {
+        Some(x) => {
+            let (l, r) = x.split_at_mut(k);
+            (Some(l), Some(r))
+        }
+        None => (None, None),
     }
 }
 
@@ -339,9 +404,11 @@ impl PairContext<'_> {
         }
     }
 
+    /// One pair's force; with `LEDGER`, `record` (the pair's ledger slot and the network
+    /// threshold) receives what the ledger's pass needs.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn eval(
+    fn eval<const LEDGER: bool>(
         &self,
         me: &Side,
         pair: Pair,
@@ -349,6 +416,7 @@ impl PairContext<'_> {
         spring: Option<&mut DVec3>,
         was_touching: bool,
         index: usize,
+        record: Option<(&mut LedgerPair, f64)>,
         st: &mut ChunkStats,
     ) -> Option<PairOut> {
         let (i, j) = (me.i, pair.j as usize);
@@ -382,12 +450,61 @@ impl PairContext<'_> {
         let aj = contact_arm(rj, overlap);
         let v_rel = me.vel - self.vel[j] + (ai * me.omega + aj * self.omega[j]).cross(n);
         let p = params.get(i, j, index);
+        if LEDGER && let Some((rec, threshold)) = record {
+            let mut spring = spring;
+            let old = spring.as_deref().copied();
+            let c = contact_force(&p, n, overlap, v_rel, spring.as_deref_mut(), self.dt);
+            let springs = old.zip(spring.as_deref().copied());
+            let rate = v_rel.dot(n);
+            *rec = ledger_record(&p, overlap, rate, self.dt, &c, springs, threshold);
+            st.normal_sum += c.normal;
+            return Some(self.out(c, ai, aj, n));
+        }
         let c = contact_force(&p, n, overlap, v_rel, spring, self.dt);
+        Some(self.out(c, ai, aj, n))
+    }
+
+    #[inline(always)]
+    fn out(&self, c: ContactForce, ai: f64, aj: f64, n: DVec3) -> PairOut {
         let g = n.cross(c.tangential);
-        Some(PairOut {
+        PairOut {
             f: c.force,
             ti: ai * g,
             tj: aj * g,
-        })
+        }
+    }
+}
+
+/// What the ledger keeps of a contact evaluation whose spring went from `.0` to `.1`, the
+/// overlap growing at `rate` over the step. What the spring stored is priced at this overlap;
+/// what the overlap's change did to the old spring's energy (k_t ∝ δ^{1/2}: neither work nor
+/// dissipation) is the stiffening, with the last overlap taken as δ − δ̇ dt.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn ledger_record(
+    p: &PairParams,
+    overlap: f64,
+    rate: f64,
+    dt: f64,
+    c: &ContactForce,
+    springs: Option<(DVec3, DVec3)>,
+    threshold: f64,
+) -> LedgerPair {
+    let (spring_stored, stiffening) = springs.map_or((0.0, 0.0), |(old, new)| {
+        let now = tangential_elastic_energy(p, overlap, old);
+        let before = tangential_elastic_energy(p, (overlap - rate * dt).max(0.0), old);
+        (
+            tangential_elastic_energy(p, overlap, new) - now,
+            now - before,
+        )
+    });
+    LedgerPair {
+        tangential: c.tangential,
+        normal: c.normal,
+        elastic: normal_elastic_force(p, overlap, overlap.sqrt()),
+        spring_stored,
+        stiffening,
+        strong: c.normal > threshold,
+        sliding: c.sliding,
     }
 }

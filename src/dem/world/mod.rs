@@ -13,6 +13,7 @@
 //! The caller emits what it needs from the new state (a snapshot, a series row).
 //! Contact constants come from the kind table (`kinds.rs`).
 
+mod energy;
 mod forces;
 mod integrate;
 mod kinds;
@@ -25,6 +26,7 @@ pub use forces::PairOut;
 
 use super::contact::PairParams;
 use super::domain::Domain;
+use super::ledger::{EnergyLedger, LedgerState};
 use super::material::{Material, sphere_inertia, sphere_mass};
 use super::neighbor::NeighborList;
 use super::stability::{BlowUp, Limits, likely_cause};
@@ -110,6 +112,9 @@ pub struct World {
     /// Wall time per stage (a diagnostic, not saved).
     #[serde(skip)]
     pub stage_times: StageTimes,
+    /// The energy ledger, when on (a measurement, not saved: it restarts with a resumed run).
+    #[serde(skip)]
+    ledger: Option<LedgerState>,
 }
 
 impl World {
@@ -147,6 +152,7 @@ impl World {
             ws: Workspace::default(),
             last_contacts: 0,
             stage_times: StageTimes::default(),
+            ledger: None,
         }
     }
 
@@ -234,9 +240,17 @@ impl World {
         let fused = self.planes.is_empty();
         let stats = self.force_stage(fused);
         let t3 = Instant::now();
+        // The velocities the plates moved at in this step's drift, before the servo sets new ones.
+        let moved_at: Option<Vec<DVec3>> = self
+            .ledger
+            .is_some()
+            .then(|| self.plates.iter().map(|p| p.velocity).collect());
         self.servo_stage();
         if !fused {
             self.kick();
+        }
+        if let Some(moved_at) = moved_at {
+            self.ledger_pass(&moved_at);
         }
         self.stage_times.integrate += t3.elapsed();
         self.step += 1;
@@ -258,6 +272,10 @@ impl World {
     fn fit_workspace(&mut self) {
         self.ws
             .fit(&self.nlist, &self.radius, &self.mass, &self.material);
+        if self.ledger.is_some() {
+            let planes = self.n_free * self.planes.len();
+            self.ws.fit_ledger(self.nlist.pairs.len(), planes);
+        }
     }
 
     /// Run-time checks: non-finite state, overlap, energy.
@@ -337,6 +355,35 @@ impl World {
             })
             .collect();
         parts.iter().sum()
+    }
+
+    /// Starts (or restarts) the energy ledger at the current step. Its first threshold between
+    /// the networks is the mean normal force of the contacts of the last force evaluation.
+    pub fn start_energy_ledger(&mut self) {
+        let (mut sum, mut count) = (0.0, 0usize);
+        for (k, p) in self.nlist.pairs.iter().enumerate() {
+            let f = self.pair_force(k);
+            if f != DVec3::ZERO {
+                let n = self
+                    .domain
+                    .delta(self.pos[p.i as usize], self.pos[p.j as usize])
+                    .normalize_or_zero();
+                sum += -f.dot(n);
+                count += 1;
+            }
+        }
+        self.ledger = Some(LedgerState {
+            totals: EnergyLedger {
+                since_step: self.step,
+                ..EnergyLedger::default()
+            },
+            threshold: if count > 0 { sum / count as f64 } else { 0.0 },
+        });
+    }
+
+    /// The ledger's totals so far (`None` when it is off).
+    pub fn energy_ledger(&self) -> Option<EnergyLedger> {
+        self.ledger.map(|l| l.totals)
     }
 
     /// Total momentum of the free grains.

@@ -6,6 +6,7 @@
 
 use super::kinds::PairConstants;
 use crate::dem::blocks::PairBlocks;
+use crate::dem::ledger::LedgerPair;
 use crate::dem::material::Material;
 use crate::dem::neighbor::{Carry, NeighborList};
 use glam::DVec3;
@@ -25,6 +26,10 @@ pub struct Workspace {
     /// How the driven plate carries the grains in the displacement test (derived from the
     /// list's reference positions, so a resumed run rebuilds at the same steps).
     pub carry: Carry,
+    /// The energy ledger's record of each pair's and each grain–plane contact's last
+    /// evaluation (empty while the ledger is off).
+    pub ledger_pairs: Vec<LedgerPair>,
+    pub plane_ledger: Vec<LedgerPair>,
 }
 
 impl Workspace {
@@ -49,6 +54,19 @@ impl Workspace {
             self.blocks = PairBlocks::build(nlist, n);
             self.acc.clear();
             self.acc.resize(self.blocks.slots(), [DVec3::ZERO; 2]);
+        }
+    }
+
+    /// Sizes the ledger's records (fresh, so that a pair never reads another's record).
+    pub fn fit_ledger(&mut self, pairs: usize, plane_contacts: usize) {
+        if self.ledger_pairs.len() != pairs {
+            self.ledger_pairs.clear();
+            self.ledger_pairs.resize(pairs, LedgerPair::default());
+        }
+        if self.plane_ledger.len() != plane_contacts {
+            self.plane_ledger.clear();
+            self.plane_ledger
+                .resize(plane_contacts, LedgerPair::default());
         }
     }
 
