@@ -352,7 +352,7 @@ pub fn wfn_dissipative(
     total_dissipation: f64,
 ) -> Claim {
     let measured = format!(
-        "WFN: {:.1} % of the contacts, {:.1} % of the shear stress, {:.1} % of the estimated dissipation (total {:.4e} W; estimate from the contact law at the snapshot state)",
+        "WFN: {:.1} % of the contacts, {:.1} % of the shear stress, {:.1} % of the estimated dissipation (total {:.4e} W; estimate from the contact law at the snapshot state: the run has no energy series, set output.energy_every to measure it)",
         100.0 * weak_count_share,
         100.0 * weak_shear_share,
         100.0 * weak_dissipation_share,

@@ -1,6 +1,8 @@
 //! What `fivefold analyze` reads: LAMMPS text dumps (every frame, with the seed material) or
-//! run folders holding `snap.*.bin` snapshots and `timeseries.csv`.
+//! run folders holding `snap.*.bin` snapshots, `timeseries.csv` and, when the run measured
+//! it, `energy.csv`.
 
+use crate::energy::{EnergyRow, read_energy};
 use crate::observe::{SeriesRow, read_series};
 use crate::snapshot::Snapshot;
 use std::path::PathBuf;
@@ -10,12 +12,18 @@ use std::path::PathBuf;
 pub struct Inputs {
     pub snapshots: Vec<Snapshot>,
     pub series: Vec<SeriesRow>,
+    pub energy: Vec<EnergyRow>,
 }
 
 impl Inputs {
     /// The time series when any input had one.
     pub fn series(&self) -> Option<&[SeriesRow]> {
         (!self.series.is_empty()).then_some(self.series.as_slice())
+    }
+
+    /// The energy series when any input had one.
+    pub fn energy(&self) -> Option<&[EnergyRow]> {
+        (!self.energy.is_empty()).then_some(self.energy.as_slice())
     }
 }
 
@@ -65,6 +73,10 @@ fn read_run_folder(input: &std::path::Path, all: &mut Inputs) -> anyhow::Result<
     let ts = input.join("timeseries.csv");
     if ts.exists() {
         all.series.extend(read_series(&ts)?);
+    }
+    let energy = input.join("energy.csv");
+    if energy.exists() {
+        all.energy.extend(read_energy(&energy)?);
     }
     Ok(())
 }

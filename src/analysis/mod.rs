@@ -20,6 +20,7 @@
 pub mod bootstrap;
 pub mod claims;
 pub mod coarse;
+pub mod dissipation;
 pub mod dump;
 pub mod gradient;
 pub mod grain;
@@ -41,7 +42,7 @@ mod tests;
 pub use claims::{Claim, Thresholds, Verdict};
 pub use dump::snapshot_from_dump;
 pub use gradient::NeighbourKind;
-pub use report::{Report, analyze};
+pub use report::{Report, analyze, analyze_inputs};
 
 use crate::tess::Filters;
 

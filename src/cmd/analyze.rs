@@ -1,19 +1,14 @@
 //! `fivefold analyze`: the seed's analysis of run folders or dumps, written into one folder.
 
 use crate::analysis::inputs::load_inputs;
-use crate::analysis::{AnalysisOptions, analyze};
+use crate::analysis::{AnalysisOptions, analyze_inputs};
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 
 /// Analyses the snapshots of `inputs` in step order; the report goes to `out`.
 pub fn run(inputs: &[PathBuf], out: &Path) -> Result<()> {
     let all = load_inputs(inputs)?;
-    let report = analyze(
-        &all.snapshots,
-        all.series(),
-        out,
-        &AnalysisOptions::default(),
-    )?;
+    let report = analyze_inputs(&all, out, &AnalysisOptions::default())?;
     println!(
         "analysis of {} snapshots: {}",
         all.snapshots.len(),

@@ -48,6 +48,7 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
     let n0 = s.world.n_free;
     let plan = OutputPlan {
         energy_every: 50,
+        snapshot_every: 2500,
         ..quiet_plan(dir.path(), 50)
     };
     let mut profiles: Vec<Vec<f64>> = vec![];
@@ -139,6 +140,43 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
         (bal.d_kinetic + bal.d_elastic).abs() < 0.1 * bal.work,
         "{bal:?}"
     );
+    // The analysis of the run folder takes claim 4b from the measurement.
+    let inputs = fivefold::analysis::inputs::load_inputs(&[dir.path().to_path_buf()]).unwrap();
+    let out = dir.path().join("analysis");
+    let opts = fivefold::analysis::AnalysisOptions {
+        figures: false,
+        ..Default::default()
+    };
+    let report = fivefold::analysis::analyze_inputs(&inputs, &out, &opts).unwrap();
+    let m = report.dissipation.as_ref().expect("claim 4b measured");
+    assert!(m.balance.residual.abs() < 0.01, "{m:?}");
+    let c = report.claim("4b").unwrap();
+    assert!(c.measured.contains("measured share"), "{}", c.measured);
+    println!("claim 4b: {} — {}; {}", c.verdict, c.why, c.measured);
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Energy balance") && md.contains("residual"));
+    assert!(out.join("energy_balance.csv").exists());
+}
+
+#[test]
+fn the_energy_series_survives_a_resume_as_a_new_ledger() {
+    let dir = tempfile::tempdir().unwrap();
+    let plan = OutputPlan {
+        energy_every: 100,
+        ..quiet_plan(dir.path(), 50)
+    };
+    let mut s = state(SMOKE);
+    run::drive(&mut s, &plan, Some(1000)).unwrap();
+    let mut resumed = run::resume(&run::checkpoint_path(dir.path())).unwrap();
+    run::drive(&mut resumed, &plan, Some(1000)).unwrap();
+    let rows = fivefold::energy::read_energy(&dir.path().join("energy.csv")).unwrap();
+    let steps: Vec<u64> = rows.iter().map(|r| r.step).collect();
+    assert_eq!(steps, (0..=20).map(|k| 100 * k).collect::<Vec<_>>());
+    // Rows up to the checkpoint keep the first ledger; the resumed run counts from its step.
+    assert!(rows[..10].iter().all(|r| r.since_step == 0));
+    assert!(rows[10..].iter().all(|r| r.since_step == 1000));
+    assert_eq!(rows[10].plate_work, 0.0);
+    assert!(fivefold::energy::balance(&rows[5], &rows[15]).is_none());
 }
 
 fn bits(v: &[glam::DVec3]) -> Vec<u64> {

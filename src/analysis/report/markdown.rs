@@ -13,6 +13,9 @@ pub(super) fn render(r: &Report, opts: &AnalysisOptions) -> String {
     m.push_str(&crate::analysis::referee_out::markdown(&r.referee));
     lffs_dynamics(&mut m, r);
     force_networks(&mut m, r);
+    if let Some(d) = &r.dissipation {
+        m.push_str(&crate::analysis::dissipation::markdown(d));
+    }
     descriptors(&mut m, r);
     let _ = writeln!(m, "\n## Files\n");
     for f in &r.files {

@@ -13,12 +13,15 @@ mod tables;
 
 use super::AnalysisOptions;
 use super::claims::{self, Claim, FieldCorrelation};
+use super::dissipation::{self, Measured};
+use super::inputs::Inputs;
 use super::network::Networks;
 use super::profile::{self, FieldDef, Profile};
 use super::referee::{Referee, referee};
 use super::series::{SnapshotRow, StrainSource, snapshot_strains};
 use super::stats::Moments;
 use super::structure::PairDistribution;
+use crate::energy::EnergyRow;
 use crate::io::atomic_write;
 use crate::observe::SeriesRow;
 use crate::snapshot::Snapshot;
@@ -62,6 +65,8 @@ pub struct Report {
     pub coordination: Vec<f64>,
     /// Claims 2 (both readings) and 3 (regions) as a referee tests them, and the history.
     pub referee: Referee,
+    /// Claim 4b's dissipation as the run's energy ledger measured it (with an energy series).
+    pub dissipation: Option<Measured>,
     pub files: Vec<PathBuf>,
 }
 
@@ -76,6 +81,31 @@ impl Report {
 pub fn analyze(
     snapshots: &[Snapshot],
     series: Option<&[SeriesRow]>,
+    out: &Path,
+    opts: &AnalysisOptions,
+) -> anyhow::Result<Report> {
+    analyze_with(snapshots, series, None, out, opts)
+}
+
+/// [`analyze`] of everything the inputs hold, their energy series included.
+pub fn analyze_inputs(
+    inputs: &Inputs,
+    out: &Path,
+    opts: &AnalysisOptions,
+) -> anyhow::Result<Report> {
+    analyze_with(
+        &inputs.snapshots,
+        inputs.series(),
+        inputs.energy(),
+        out,
+        opts,
+    )
+}
+
+fn analyze_with(
+    snapshots: &[Snapshot],
+    series: Option<&[SeriesRow]>,
+    energy: Option<&[EnergyRow]>,
     out: &Path,
     opts: &AnalysisOptions,
 ) -> anyhow::Result<Report> {
@@ -109,6 +139,26 @@ pub fn analyze(
         &opts.thresholds,
         &opts.regions,
     );
+    // The ledger's measurement over the steady snapshots' strain range, when there is one.
+    let from_strain = steady
+        .snapshots
+        .first()
+        .map_or(f64::INFINITY, |&k| strains[k]);
+    let measured = energy.and_then(|rows| dissipation::measure(rows, from_strain));
+    let claim_4b = match &measured {
+        Some(m) => dissipation::claim(
+            steady_networks.weak.count_share,
+            steady_networks.weak.shear_share,
+            m,
+            steady_networks.weak.dissipation_share,
+        ),
+        None => claims::wfn_dissipative(
+            steady_networks.weak.count_share,
+            steady_networks.weak.shear_share,
+            steady_networks.weak.dissipation_share,
+            steady_networks.all.dissipation,
+        ),
+    };
     let claims = vec![
         claims::heterogeneity(
             &grain_pools.lffs,
@@ -127,12 +177,7 @@ pub fn analyze(
             steady_networks.all.pressure,
             &opts.thresholds,
         ),
-        claims::wfn_dissipative(
-            steady_networks.weak.count_share,
-            steady_networks.weak.shear_share,
-            steady_networks.weak.dissipation_share,
-            steady_networks.all.dissipation,
-        ),
+        claim_4b,
     ];
     let mut report = Report {
         claims,
@@ -149,9 +194,10 @@ pub fn analyze(
         networks: per.networks.clone(),
         steady_networks,
         referee,
+        dissipation: measured,
         files: vec![],
     };
-    write_outputs(&mut report, snapshots, &per, series, out, opts)?;
+    write_outputs(&mut report, snapshots, &per, series, energy, out, opts)?;
     Ok(report)
 }
 
@@ -162,6 +208,7 @@ fn write_outputs(
     snapshots: &[Snapshot],
     per: &PerSnapshot,
     series: Option<&[SeriesRow]>,
+    energy: Option<&[EnergyRow]>,
     out: &Path,
     opts: &AnalysisOptions,
 ) -> anyhow::Result<()> {
@@ -183,6 +230,9 @@ fn write_outputs(
         figures::write_all(report, series, &mut put)?;
     }
     crate::analysis::referee_out::write(&report.referee, &mut put, opts.figures)?;
+    if let (Some(m), Some(rows)) = (&report.dissipation, energy) {
+        dissipation::write(rows, m, &mut put, opts.figures)?;
+    }
     let md_path = put("report.md");
     report.files = files;
     let md = markdown::render(report, opts);
