@@ -17,6 +17,7 @@
 //!   the snapshots' strain range; without strains, the later half of the snapshots.
 //! - Local velocity gradient: see [`gradient`] (shear-rate magnitude √(2 D:D)).
 
+pub mod anchors;
 pub mod bootstrap;
 pub mod claims;
 pub mod coarse;

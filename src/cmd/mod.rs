@@ -6,6 +6,7 @@ pub mod bench;
 pub mod convergence;
 #[cfg(feature = "gui")]
 pub mod gui;
+pub mod packings;
 pub mod progress;
 #[cfg(feature = "render")]
 pub mod render;
@@ -53,6 +54,8 @@ pub enum Command {
     Gui(gui::GuiArgs),
     /// Radical tessellation of a LAMMPS/LIGGGHTS text dump: per-grain CSV and a summary.
     Tessellate(TessellateArgs),
+    /// Static random packings over a range of φ (friction during compaction) and their LFFS.
+    Packings(packings::PackingsArgs),
     /// The seed's analysis of run folders (snap.*.bin + timeseries.csv) or dumps: CSV, PNG, report.md.
     Analyze {
         /// Run folders or dump files.
@@ -77,6 +80,7 @@ pub fn main_with(cli: Cli) -> Result<()> {
         Some(Command::Tessellate(a)) => tessellate::run(&a),
         Some(Command::Analyze { inputs, out }) => analyze::run(&inputs, &out),
         Some(Command::Bench(a)) => bench::run(&a),
+        Some(Command::Packings(a)) => packings::run(&a),
     }
 }
 

@@ -12,6 +12,7 @@ mod checkpoint;
 mod driver;
 mod energy_log;
 mod flow;
+mod packing;
 mod stages;
 mod state;
 mod validate;
@@ -23,6 +24,7 @@ pub use checkpoint::{
     ResumeError, Resumed, checkpoint_path, resume, resume_bytes, resume_dir, write_checkpoint,
 };
 pub use driver::{OnStep, OutputPlan, RunObserver, Stopping, drive, drive_observed};
+pub use packing::compact_only;
 pub use state::RunState;
 
 use crate::dem::stability::BlowUp;

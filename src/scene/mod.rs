@@ -128,6 +128,44 @@ impl Scene {
         Ok(scene)
     }
 
+    /// `text` with keys replaced (dotted paths such as `material.friction`), for variants of a
+    /// scene made by a command; the result is parsed and validated like any scene file.
+    pub fn with_keys(
+        text: &str,
+        file: &str,
+        keys: &[(&str, toml::Value)],
+    ) -> Result<(Scene, String), SceneError> {
+        let mut doc: toml::Table = toml::from_str(text).map_err(|e| SceneError::Parse {
+            file: file.to_string(),
+            message: e.to_string().trim_end().replace('\n', "\n  "),
+        })?;
+        for (key, value) in keys {
+            let invalid = |reason: &str| SceneError::Invalid {
+                file: file.to_string(),
+                key: key.to_string(),
+                reason: reason.to_string(),
+            };
+            let mut parts = key.split('.').peekable();
+            let mut table = &mut doc;
+            while let Some(part) = parts.next() {
+                if parts.peek().is_none() {
+                    table.insert(part.to_string(), value.clone());
+                } else {
+                    table = table
+                        .entry(part.to_string())
+                        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                        .as_table_mut()
+                        .ok_or_else(|| invalid("is not a table in the scene"))?;
+                }
+            }
+        }
+        let text = toml::to_string(&doc).map_err(|e| SceneError::Parse {
+            file: file.to_string(),
+            message: e.to_string(),
+        })?;
+        Ok((Scene::parse(&text, file)?, text))
+    }
+
     pub fn material(&self) -> Material {
         Material {
             density: self.material.density,

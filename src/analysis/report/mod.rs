@@ -230,6 +230,10 @@ fn write_outputs(
         figures::write_all(report, series, &mut put)?;
     }
     crate::analysis::referee_out::write(&report.referee, &mut put, opts.figures)?;
+    crate::analysis::anchors::write_steady(
+        &crate::analysis::anchors::SteadyMeans::of(report),
+        &put("steady_state.csv"),
+    )?;
     if let (Some(m), Some(rows)) = (&report.dissipation, energy) {
         dissipation::write(rows, m, &mut put, opts.figures)?;
     }
