@@ -216,7 +216,7 @@ pub fn write(
     }
     plot::panels(
         &put("static_packings.png"),
-        "LFFS of static packings against packing fraction (bulk; error bars: standard error)",
+        "Static packings: bulk LFFS (error bars: s.e.)",
         &[Panel {
             title: "Mean LFFS against φ".into(),
             x_label: "bulk mean local packing fraction φ (1)".into(),

@@ -67,21 +67,34 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
         }
         let (scene, scene_text) = Scene::with_keys(&text, &file, &keys)?;
         let dir = a.out.join(format!("mu-{mu}"));
-        let (mut state, _) = run::start(&scene, &file, &scene_text)?;
-        let plan = OutputPlan {
-            checkpoint_wall: None,
-            ..OutputPlan::from_scene(&scene, dir.clone())
+        // A packing already made from the same scene text is measured again, not remade.
+        let done = run::resume(&run::checkpoint_path(&dir))
+            .ok()
+            .filter(|s| s.compaction_steps.is_some() && s.scene_text == scene_text);
+        let (state, steps) = match done {
+            Some(state) => {
+                let steps = state.compaction_steps.unwrap_or(state.world.step);
+                println!("packing μ = {mu}: reusing {}", dir.display());
+                (state, steps)
+            }
+            None => {
+                let (mut state, _) = run::start(&scene, &file, &scene_text)?;
+                let plan = OutputPlan {
+                    checkpoint_wall: None,
+                    ..OutputPlan::from_scene(&scene, dir.clone())
+                };
+                anyhow::ensure!(
+                    scene.shear.is_some(),
+                    "{file}: a packing needs the [shear] table (its pressure compacts the grains)"
+                );
+                println!("packing μ = {mu}: {} grains, compacting …", state.world.n_free);
+                let mut progress = super::progress::Progress::new(true);
+                let steps = run::compact_only(&mut state, &plan, &mut progress)?;
+                // The halted state, so that a later call can reuse it.
+                run::write_checkpoint(&state, &plan)?;
+                (state, steps)
+            }
         };
-        anyhow::ensure!(
-            scene.shear.is_some(),
-            "{file}: a packing needs the [shear] table (its pressure compacts the grains)"
-        );
-        println!(
-            "packing μ = {mu}: {} grains, compacting …",
-            state.world.n_free
-        );
-        let mut progress = super::progress::Progress::new(true);
-        let steps = run::compact_only(&mut state, &plan, &mut progress)?;
         let p = anchors::measure(&state.snapshot(), mu, steps, &opts)?;
         println!(
             "  {} steps: bulk φ_local = {:.4}, LFFS = {:.4} (unfiltered {:.4}), Z = {:.2}",
