@@ -99,6 +99,8 @@ pub struct SteadyMeans {
     pub strain_from: f64,
     pub snapshots: u64,
     pub lffs_mean: f64,
+    /// Standard deviation of the snapshots' bulk mean LFFS about `lffs_mean`.
+    pub lffs_sd_between: f64,
     pub phi_local_mean: f64,
     pub phi_global: f64,
     pub coordination: f64,
@@ -114,6 +116,7 @@ impl SteadyMeans {
             strain_from: rows.first().map_or(f64::NAN, |w| w.strain),
             snapshots: rows.len() as u64,
             lffs_mean: avg(&|w| w.lffs_mean),
+            lffs_sd_between: sd(&rows.iter().map(|w| w.lffs_mean).collect::<Vec<_>>()),
             phi_local_mean: avg(&|w| w.phi_local_mean),
             phi_global: avg(&|w| w.phi_global),
             coordination: avg(&|w| w.coordination),
@@ -136,9 +139,9 @@ pub fn read_steady(path: &Path) -> Result<SteadyMeans, TableError> {
     })
 }
 
-/// The static curve's LFFS at packing fraction `phi` (linear between the two packings around
-/// it, packings sorted by φ), `None` outside their range.
-pub fn lffs_at(packings: &[StaticPacking], phi: f64) -> Option<f64> {
+/// The static curve's LFFS at packing fraction `phi` and its standard error (linear between the
+/// two packings around it, packings sorted by φ), `None` outside their range.
+pub fn lffs_at(packings: &[StaticPacking], phi: f64) -> Option<(f64, f64)> {
     let mut p: Vec<&StaticPacking> = packings
         .iter()
         .filter(|p| p.phi_local_mean.is_finite())
@@ -152,7 +155,11 @@ pub fn lffs_at(packings: &[StaticPacking], phi: f64) -> Option<f64> {
             } else {
                 0.0
             };
-            a.lffs_mean + t * (b.lffs_mean - a.lffs_mean)
+            let se = |p: &StaticPacking| p.lffs_sd / (p.bulk_grains.max(1) as f64).sqrt();
+            (
+                a.lffs_mean + t * (b.lffs_mean - a.lffs_mean),
+                se(a) + t * (se(b) - se(a)),
+            )
         })
     })
 }
@@ -266,18 +273,31 @@ fn markdown(packings: &[StaticPacking], steady: Option<&SteadyMeans>) -> String 
     );
     if let Some(s) = steady {
         match lffs_at(packings, s.phi_local_mean) {
-            Some(at) => {
+            Some((at, se)) => {
+                // Two combined standard errors: the static point's grain-level one and the
+                // sheared state's spread between snapshots (conservative: not divided by √n).
+                let tol = 2.0 * (se * se + s.lffs_sd_between * s.lffs_sd_between).sqrt();
+                let diff = s.lffs_mean - at;
+                let place = if diff.abs() <= tol {
+                    "is indistinguishable from"
+                } else if diff < 0.0 {
+                    "sits below"
+                } else {
+                    "sits above"
+                };
                 let _ = writeln!(
                     m,
-                    "\nSheared steady state (from strain {:.2}, {} snapshots): φ_local = {:.4}, LFFS = {:.4}. A static packing at the same φ has LFFS {:.4} (linear between the two packings around it): the sheared state sits {} it by {:.4} ({:+.1} %).",
+                    "\nSheared steady state (from strain {:.2}, {} snapshots): φ_local = {:.4}, LFFS = {:.4} (sd between snapshots {:.4}). A static packing at the same φ has LFFS {:.4} ± {:.4} (s.e.; linear between the two packings around it). Difference {:+.4} ({:+.1} %) against a threshold of ±{:.4} (2 combined standard errors): the sheared state {place} a static packing at the same φ.",
                     s.strain_from,
                     s.snapshots,
                     s.phi_local_mean,
                     s.lffs_mean,
+                    s.lffs_sd_between,
                     at,
-                    if s.lffs_mean < at { "below" } else { "above" },
-                    (s.lffs_mean - at).abs(),
-                    100.0 * (s.lffs_mean / at - 1.0)
+                    se,
+                    diff,
+                    100.0 * (s.lffs_mean / at - 1.0),
+                    tol
                 );
             }
             None => {
@@ -309,7 +329,7 @@ mod tests {
     #[test]
     fn interpolation_and_the_rise_with_phi() {
         let ps = [p(0.0, 0.64, 0.40), p(1.0, 0.56, 0.30), p(0.2, 0.60, 0.36)];
-        assert!((lffs_at(&ps, 0.62).unwrap() - 0.38).abs() < 1e-12);
+        assert!((lffs_at(&ps, 0.62).unwrap().0 - 0.38).abs() < 1e-12);
         assert!(lffs_at(&ps, 0.50).is_none());
         assert!(rises_with_phi(&ps) > 0.99);
         let falling = [p(0.0, 0.64, 0.30), p(1.0, 0.56, 0.40), p(0.2, 0.60, 0.36)];
@@ -320,6 +340,12 @@ mod tests {
             ..Default::default()
         };
         let md = markdown(&ps, Some(&steady));
-        assert!(md.contains("below") && md.contains("rises"), "{md}");
+        assert!(md.contains("sits below") && md.contains("rises"), "{md}");
+        let close = SteadyMeans {
+            lffs_mean: 0.3395,
+            lffs_sd_between: 0.01,
+            ..steady
+        };
+        assert!(markdown(&ps, Some(&close)).contains("indistinguishable"));
     }
 }

@@ -87,7 +87,10 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
                     scene.shear.is_some(),
                     "{file}: a packing needs the [shear] table (its pressure compacts the grains)"
                 );
-                println!("packing μ = {mu}: {} grains, compacting …", state.world.n_free);
+                println!(
+                    "packing μ = {mu}: {} grains, compacting …",
+                    state.world.n_free
+                );
                 let mut progress = super::progress::Progress::new(true);
                 let steps = run::compact_only(&mut state, &plan, &mut progress)?;
                 // The halted state, so that a later call can reuse it.
