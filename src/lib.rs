@@ -9,7 +9,6 @@ pub mod cputime;
 pub mod dem;
 pub mod io;
 pub mod observe;
-#[cfg(feature = "rerun")]
 pub mod record;
 #[cfg(feature = "render")]
 pub mod render;

@@ -26,6 +26,13 @@ pub struct Contact {
     pub elastic_energy: f64,
 }
 
+impl Contact {
+    /// Tangential part of the force on i (the force minus its component along the normal), N.
+    pub fn tangential_force(&self) -> DVec3 {
+        self.force - self.force.dot(self.normal) * self.normal
+    }
+}
+
 /// What a plate is doing.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct PlateState {
@@ -128,6 +135,16 @@ impl Snapshot {
 
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
+    }
+
+    /// Species of each flowing grain: 0 small, 1 large (radius above the midpoint of the
+    /// grains' radius range; all 0 when the grains are monodisperse).
+    pub fn species(&self) -> Vec<u8> {
+        let r = &self.radius[..self.n_free.min(self.len())];
+        let lo = r.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = r.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let split = 0.5 * (lo + hi);
+        r.iter().map(|&x| u8::from(x > split)).collect()
     }
 
     /// Mean number of contacts per grain (contacts with plate spheres included).

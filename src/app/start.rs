@@ -41,6 +41,7 @@ pub fn write_compacted(scene_text: &str, file: &str, dir: &Path) -> Result<RunSt
     let (mut state, _) = run::start(&scene, file, scene_text)?;
     let plan = OutputPlan {
         dump_every: 0,
+        vtk_every: 0,
         checkpoint_every: 0,
         snapshot_every: 0,
         ..OutputPlan::from_scene(&scene, dir.to_path_buf())

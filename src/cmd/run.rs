@@ -23,6 +23,11 @@ pub struct RunArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Write VTK frames for ParaView into `<out>/vtk` every N steps (default: the scene's
+    /// `[output] vtk_every`, else the time-series interval × 10): grains, plates and contacts
+    /// as `.vtp` files with a `.pvd` collection each.
+    #[arg(long, value_name = "N", num_args = 0..=1)]
+    pub vtk: Option<Option<u64>>,
     /// Record the run to a Rerun file (written as FILE.tmp, renamed at the end).
     #[cfg(feature = "rerun")]
     #[arg(long, value_name = "FILE.rrd")]
@@ -104,7 +109,10 @@ pub fn run(a: RunArgs) -> Result<()> {
         rayon::current_num_threads(),
         dir.display()
     );
-    let plan = OutputPlan::from_scene(&scene, dir.clone());
+    let mut plan = OutputPlan::from_scene(&scene, dir.clone());
+    if let Some(n) = a.vtk {
+        plan.vtk_every = vtk_interval(n, &scene)?;
+    }
     progress::install_interrupt_handler();
     let t0 = std::time::Instant::now();
     #[cfg(feature = "render")]
@@ -140,10 +148,28 @@ pub fn run(a: RunArgs) -> Result<()> {
         let _ = crate::io::atomic_write(&crash, crate::io::dump_text(&state.snapshot()).as_bytes());
         bail!("{e}\n(the state at the failure is in {})", crash.display());
     }
+    if plan.vtk_every > 0 {
+        eprintln!(
+            "VTK frames every {} steps in {} (open grains.pvd, plates.pvd and contacts.pvd together in ParaView)",
+            plan.vtk_every,
+            dir.join("vtk").display()
+        );
+    }
     let summary = summary(&scene, &state, wall);
     crate::io::atomic_write(&dir.join("summary.txt"), summary.as_bytes())?;
     eprint!("{summary}");
     Ok(())
+}
+
+/// The interval of `--vtk [N]`: N, else the scene's `vtk_every`, else 10 time-series rows.
+fn vtk_interval(n: Option<u64>, scene: &Scene) -> Result<u64> {
+    match n {
+        Some(0) => bail!("--vtk 0: the interval must be at least 1 step"),
+        Some(n) => Ok(n),
+        None if scene.output.vtk_every > 0 => Ok(scene.output.vtk_every),
+        None if scene.output.timeseries_every > 0 => Ok(scene.output.timeseries_every * 10),
+        None => Ok(2000),
+    }
 }
 
 /// The run state of `--resume` (the output folder's checkpoint, refused when another scene

@@ -18,6 +18,10 @@ pub struct TessellateArgs {
     /// Merge edges shorter than this share of the cell's mean edge length.
     #[arg(long, default_value_t = 0.05)]
     pub min_edge_length: f64,
+    /// Also write each frame's cells as polygons for ParaView (`cells.<timestep>.vtp`, with
+    /// LFFS and volume per face, and the collection `cells.pvd`).
+    #[arg(long)]
+    pub vtk: bool,
 }
 
 /// Columns of `summary.csv`, one row per frame.
@@ -61,9 +65,19 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
         min_edge_length_fraction: a.min_edge_length,
     };
     let mut summary = crate::io::Csv::new(&SUMMARY_COLUMNS);
+    let mut cells_pvd = crate::record::vtk::Collection {
+        path: a.out.join("cells.pvd"),
+        entries: Vec::new(),
+    };
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
     for f in &frames {
         let line = tessellate_frame(a, f, &filters, &mut summary)?;
+        if a.vtk {
+            let file = write_cells_vtp(a, f)?;
+            // A dump has no simulated time: the collection's time is the timestep.
+            cells_pvd.push(f.timestep as f64, &file);
+            cells_pvd.write()?;
+        }
         bar.suspend(|| println!("{line}"));
         bar.inc(1);
     }
@@ -74,6 +88,12 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
         "wrote {} and per-grain cells.<timestep>.csv",
         path.display()
     );
+    if a.vtk {
+        println!(
+            "wrote {} (times are timesteps) and cells.<timestep>.vtp",
+            cells_pvd.path.display()
+        );
+    }
     Ok(())
 }
 
@@ -86,13 +106,7 @@ fn tessellate_frame(
     summary: &mut crate::io::Csv,
 ) -> Result<String> {
     let t0 = std::time::Instant::now();
-    let input = TessInput {
-        positions: &f.positions,
-        radii: &f.radii,
-        lo: f.lo,
-        hi: f.hi,
-        periodic: f.periodic,
-    };
+    let input = input_of(f);
     let t = tessellate(&input, filters)
         .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
     let wall = t0.elapsed().as_secs_f64();
@@ -133,4 +147,42 @@ fn tessellate_frame(
         s.sd_lffs,
         s.mean_phi_local
     ))
+}
+
+/// The input of one dump frame.
+fn input_of(f: &DumpFrame) -> TessInput<'_> {
+    TessInput {
+        positions: &f.positions,
+        radii: &f.radii,
+        lo: f.lo,
+        hi: f.hi,
+        periodic: f.periodic,
+    }
+}
+
+/// Writes the grains' cells of one frame as polygons (`cells.<timestep>.vtp`; plate spheres of
+/// fivefold's dumps, types 2 and 3, are left out) and returns the file name.
+fn write_cells_vtp(a: &TessellateArgs, f: &DumpFrame) -> Result<String> {
+    use rayon::prelude::*;
+    let filters = Filters {
+        min_face_area_fraction: a.min_face_area,
+        min_edge_length_fraction: a.min_edge_length,
+    };
+    let input = input_of(f);
+    let stats = tessellate(&input, &filters)
+        .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
+    let geometry = crate::tess::Tessellator::new(&input)
+        .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
+    let has_plates = f.types.iter().any(|&k| k == 2 || k == 3);
+    let cells: Vec<_> = (0..f.positions.len())
+        .into_par_iter()
+        .filter(|&i| !has_plates || f.types[i] == 1)
+        .filter_map(|i| geometry.cell(i).map(|c| (c, i)))
+        .collect();
+    let piece = crate::record::vtk::cells_piece(
+        cells.iter().map(|(c, i)| (c, &stats.cells[*i], f.ids[*i])),
+    );
+    let file = format!("cells.{}.vtp", f.timestep);
+    crate::record::vtk::write_vtp(&a.out.join(&file), piece)?;
+    Ok(file)
 }

@@ -207,19 +207,7 @@ pub fn grain_values(s: &Snapshot, field: ColorBy) -> anyhow::Result<Vec<f64>> {
         ColorBy::KineticFluctuation => kinetic_fluctuation(s, &FlowSlab::of(s), 1.0),
         ColorBy::ElasticEnergy => grain_elastic_energy(s),
         ColorBy::VelocityY => s.vel[..n].iter().map(|v| v.y).collect(),
-        ColorBy::Species => {
-            let mut r: Vec<f64> = s.radius[..n].to_vec();
-            r.sort_by(f64::total_cmp);
-            let (lo, hi) = (r.first().copied(), r.last().copied());
-            let split = match (lo, hi) {
-                (Some(lo), Some(hi)) => 0.5 * (lo + hi),
-                _ => 0.0,
-            };
-            s.radius[..n]
-                .iter()
-                .map(|&r| if r > split { 1.0 } else { 0.0 })
-                .collect()
-        }
+        ColorBy::Species => s.species().into_iter().map(f64::from).collect(),
     })
 }
 

@@ -1,10 +1,11 @@
 //! The driver loop: steps a [`RunState`] to its end, writing the series, dumps, snapshots and
-//! checkpoints its [`OutputPlan`] asks for, and telling a [`RunObserver`] what happens. It prints
+//! checkpoints (and VTK frames) its [`OutputPlan`] asks for, and telling a [`RunObserver`] what happens. It prints
 //! nothing: progress bars and Ctrl-C belong to the command that attaches an observer.
 
 use super::checkpoint::write_checkpoint;
 use super::{RunError, RunState, SeriesRow, StageKind, io_err};
 use crate::io::{atomic_write, checkpoint};
+use crate::record::vtk::VtkSeries;
 use crate::scene::Scene;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -15,6 +16,8 @@ pub struct OutputPlan {
     pub dir: PathBuf,
     pub series_every: u64,
     pub dump_every: u64,
+    /// Steps between VTK frames into `dir/vtk` (0: none); the starting state is one too.
+    pub vtk_every: u64,
     pub checkpoint_every: u64,
     /// Wall time between checkpoints, beside `checkpoint_every` (None: no such interval).
     pub checkpoint_wall: Option<Duration>,
@@ -29,11 +32,20 @@ impl OutputPlan {
             dir,
             series_every: scene.output.timeseries_every,
             dump_every: scene.output.dump_every,
+            vtk_every: scene.output.vtk_every,
             checkpoint_every: scene.output.checkpoint_every,
             checkpoint_wall: minutes(scene.output.checkpoint_minutes),
             snapshot_every: scene.output.snapshot_every,
             snapshot_shear_only: scene.output.snapshot_shear_only,
         }
+    }
+}
+
+/// A VTK frame that could not be made or written, as the run's I/O error on its folder.
+fn vtk_err(dir: &std::path::Path) -> impl Fn(anyhow::Error) -> RunError + '_ {
+    move |e| RunError::Io {
+        path: dir.display().to_string(),
+        source: std::io::Error::other(format!("VTK frame: {e:#}")),
     }
 }
 
@@ -156,6 +168,16 @@ pub fn drive_observed(
         let path = plan.dir.join("snap.0000000000.bin");
         checkpoint::save(&path, &state.snapshot()).map_err(io_err(&path))?;
     }
+    let mut vtk = if plan.vtk_every > 0 {
+        let dir = plan.dir.join("vtk");
+        let mut v = VtkSeries::open(&dir, state.world.step).map_err(vtk_err(&dir))?;
+        if state.world.step == 0 {
+            v.write_frame(&state.snapshot()).map_err(vtk_err(&dir))?;
+        }
+        Some(v)
+    } else {
+        None
+    };
     loop {
         if last_stage != state.stage {
             last_stage = state.stage;
@@ -207,6 +229,12 @@ pub fn drive_observed(
             let snap = snap.get_or_insert_with(|| state.snapshot());
             let path = plan.dir.join(format!("dump.{step:010}.txt"));
             atomic_write(&path, crate::io::dump_text(snap).as_bytes()).map_err(io_err(&path))?;
+        }
+        if let Some(v) = vtk.as_mut()
+            && step.is_multiple_of(plan.vtk_every)
+        {
+            let snap = snap.get_or_insert_with(|| state.snapshot());
+            v.write_frame(snap).map_err(vtk_err(v.dir()))?;
         }
         if plan.snapshot_every > 0
             && step.is_multiple_of(plan.snapshot_every)

@@ -231,6 +231,10 @@ pub struct OutputSpec {
     /// Steps between LAMMPS-style dumps (0: none).
     #[serde(default)]
     pub dump_every: u64,
+    /// Steps between VTK frames for ParaView (`vtk/{grains,plates,contacts}_<step>.vtp` and
+    /// their `.pvd` collections); 0: none.
+    #[serde(default)]
+    pub vtk_every: u64,
     /// Steps between checkpoints (0: no step interval).
     #[serde(default)]
     pub checkpoint_every: u64,
@@ -264,6 +268,7 @@ impl Default for OutputSpec {
             dir: None,
             timeseries_every: default_series(),
             dump_every: 0,
+            vtk_every: 0,
             checkpoint_every: 0,
             checkpoint_minutes: default_checkpoint_minutes(),
             snapshot_every: 0,

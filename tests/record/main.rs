@@ -11,6 +11,7 @@ use glam::DVec3;
 
 mod live;
 mod receiver;
+mod vtk;
 
 use receiver::read_back;
 

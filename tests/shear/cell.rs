@@ -15,6 +15,7 @@ fn quiet_plan(dir: &std::path::Path, series_every: u64) -> OutputPlan {
         dir: dir.to_path_buf(),
         series_every,
         dump_every: 0,
+        vtk_every: 0,
         checkpoint_every: 0,
         checkpoint_wall: None,
         snapshot_every: 0,

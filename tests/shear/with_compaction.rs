@@ -17,6 +17,7 @@ fn the_plate_shears_from_the_first_step_and_the_strain_counts_the_shrinking_gap(
         dir: dir.path().to_path_buf(),
         series_every: 50,
         dump_every: 0,
+        vtk_every: 0,
         checkpoint_every: 0,
         snapshot_every: 1000,
         snapshot_shear_only: false,
