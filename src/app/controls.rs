@@ -274,7 +274,13 @@ impl ExplorerApp {
                 v.mean_force, v.strong, v.weak
             ));
         }
-        ui.add(egui::Slider::new(&mut self.opts.sphere_scale, 0.2..=1.0).text("sphere size"));
+        self.sync_sphere_scale();
+        let size =
+            ui.add(egui::Slider::new(&mut self.opts.sphere_scale, 0.2..=1.0).text("sphere size"));
+        if size.changed() {
+            self.sphere_auto = false;
+        }
+        ui.checkbox(&mut self.sphere_auto, "auto size (0.5 with a network)");
         ui.checkbox(&mut self.opts.show_walls, "plates");
         ui.checkbox(&mut self.opts.show_box, "box");
     }

@@ -139,6 +139,9 @@ pub struct ExplorerApp {
     /// The window draws with a software rasterizer (set each frame from eframe's adapter).
     software: bool,
     pub opts: ViewOptions,
+    /// The sphere size follows the networks (half size while one is shown, full size
+    /// otherwise) until the user sets it.
+    pub sphere_auto: bool,
     /// Slab settings kept while the slab is off.
     pub slab_on: bool,
     pub slab: Slab,
@@ -228,9 +231,11 @@ impl ExplorerApp {
             panels: !options.hide_panels,
             opts: ViewOptions {
                 show_strong: true,
+                sphere_scale: crate::render::view::NETWORK_SPHERE_SCALE,
                 color_by: options.color_by.unwrap_or(ColorBy::Lffs),
                 ..ViewOptions::default()
             },
+            sphere_auto: true,
             slab_on: false,
             slab: Slab {
                 axis: 0,
@@ -385,6 +390,7 @@ impl ExplorerApp {
         // In an idle pass of the benchmark the window draws nothing until the pass ends.
         let bench_idle = self.bench_frame(ui.ctx());
         self.keys(ui);
+        self.sync_sphere_scale();
         self.panels_and_view(ui, gpu);
         self.key_list_overlay(ui.ctx());
         self.error_window(ui.ctx());
@@ -392,6 +398,16 @@ impl ExplorerApp {
         self.meter_budget(ui, bench_idle);
         if !bench_idle {
             self.schedule_repaint(ui.ctx());
+        }
+    }
+
+    /// The automatic sphere size: half size while a network is shown, else full size.
+    pub fn sync_sphere_scale(&mut self) {
+        if self.sphere_auto {
+            self.opts.sphere_scale = crate::render::view::default_sphere_scale(
+                self.opts.show_strong,
+                self.opts.show_weak,
+            );
         }
     }
 

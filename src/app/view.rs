@@ -385,7 +385,8 @@ impl ExplorerApp {
     }
 }
 
-/// The colour bar at the view's right: the map, five ticks of the range, the field's name.
+/// The colour bar at the view's right: the map, five ticks of the range, the field's name, and
+/// under it the note that the spheres are drawn shrunk.
 fn colour_bar(painter: &egui::Painter, rect: Rect, opts: &ViewOptions, view: &ViewData) {
     let bar = Rect::from_min_size(
         Pos2::new(rect.max.x - 90.0, rect.min.y + 0.15 * rect.height()),
@@ -430,4 +431,18 @@ fn colour_bar(painter: &egui::Painter, rect: Rect, opts: &ViewOptions, view: &Vi
         egui::FontId::proportional(13.0),
         Color32::WHITE,
     );
+    if let Some(note) = view
+        .label
+        .as_ref()
+        .map(|l| &l.note)
+        .filter(|n| !n.is_empty())
+    {
+        painter.text(
+            Pos2::new(rect.max.x - 6.0, bar.max.y + 14.0),
+            egui::Align2::RIGHT_TOP,
+            note,
+            egui::FontId::proportional(12.0),
+            Color32::WHITE,
+        );
+    }
 }

@@ -1,6 +1,8 @@
 //! `fivefold render`: PNG frames of a simulated scene or of a LAMMPS dump.
 
-use crate::render::view::{ColorBy, ViewOptions, build_view, parse_color_by, parse_slab};
+use crate::render::view::{
+    ColorBy, ViewOptions, build_view, default_sphere_scale, parse_color_by, parse_slab,
+};
 use crate::render::{ColorMap, Renderer};
 use crate::run::RunState;
 use crate::scene::{DEFAULT_SCENE, Scene};
@@ -43,9 +45,10 @@ pub struct RenderArgs {
     /// Image size `WxH`.
     #[arg(long, default_value = "1280x720", value_parser = parse_size)]
     pub size: (u32, u32),
-    /// Drawn sphere radius / true radius (e.g. 0.6 to see the force network inside).
-    #[arg(long, default_value_t = 1.0)]
-    pub sphere_scale: f32,
+    /// Drawn sphere radius / true radius, in (0, 1] (default: 0.5 when a network is drawn, so
+    /// that it shows between the grains, else 1).
+    #[arg(long)]
+    pub sphere_scale: Option<f32>,
     /// Hide the plates' glued spheres.
     #[arg(long)]
     pub no_walls: bool,
@@ -55,8 +58,10 @@ pub struct RenderArgs {
 }
 
 fn check_scale(a: &RenderArgs) -> Result<()> {
-    if !(a.sphere_scale > 0.0 && a.sphere_scale <= 1.0) {
-        bail!("--sphere-scale must be in (0, 1], got {}", a.sphere_scale);
+    if let Some(s) = a.sphere_scale
+        && !(s > 0.0 && s <= 1.0)
+    {
+        bail!("--sphere-scale must be in (0, 1], got {s}");
     }
     Ok(())
 }
@@ -110,7 +115,9 @@ impl RenderArgs {
             show_weak: self.weak,
             slab: self.slab,
             show_walls: !self.no_walls,
-            sphere_scale: self.sphere_scale,
+            sphere_scale: self
+                .sphere_scale
+                .unwrap_or(default_sphere_scale(self.strong, self.weak)),
             ..ViewOptions::default()
         }
     }

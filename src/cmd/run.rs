@@ -382,6 +382,18 @@ fn drive_recorded(
     Ok(result)
 }
 
+/// The view of `--frames-every`'s pictures: LFFS with the strong network, the spheres shrunk so
+/// that it shows.
+#[cfg(feature = "render")]
+pub fn frame_view_options() -> crate::render::view::ViewOptions {
+    use crate::render::view::{ViewOptions, default_sphere_scale};
+    ViewOptions {
+        show_strong: true,
+        sphere_scale: default_sphere_scale(true, false),
+        ..ViewOptions::default()
+    }
+}
+
 /// `run::drive` in chunks of `every` steps with an LFFS picture after each (and a progress bar
 /// per chunk when `shown`).
 #[cfg(feature = "render")]
@@ -393,7 +405,6 @@ fn drive_with_frames(
     frames: &std::path::Path,
     shown: bool,
 ) -> Result<(), run::RunError> {
-    use crate::render::view::ViewOptions;
     let io = |e: std::io::Error| run::RunError::Io {
         path: frames.display().to_string(),
         source: e,
@@ -406,10 +417,7 @@ fn drive_with_frames(
             None
         }
     };
-    let opts = ViewOptions {
-        show_strong: true,
-        ..ViewOptions::default()
-    };
+    let opts = frame_view_options();
     let mut done = 0u64;
     loop {
         if let Some(r) = renderer.as_mut() {

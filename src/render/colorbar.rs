@@ -1,4 +1,4 @@
-//! CPU-drawn colour bar (gradient strip + title + 5 tick labels).
+//! CPU-drawn colour bar (gradient strip + title + 5 tick labels + an optional note below).
 
 use image::{Rgba, RgbaImage};
 
@@ -144,7 +144,21 @@ pub fn draw_colorbar(
         .min(title_x - 3 * s as i64)
         .max(0) as u32;
     let py0 = title_y.saturating_sub(4 * s);
-    let py1 = (l.y1 + 5 * s + GLYPH_H * s / 2).min(img.height());
+    let note_w = text_width(&label.note, s);
+    let note_y = l.y1 + 5 * s + GLYPH_H * s;
+    let note_x =
+        (strip_c - note_w as i64 / 2).clamp(2, (img.width() as i64 - note_w as i64 - 2).max(2));
+    let px0 = if label.note.is_empty() {
+        px0
+    } else {
+        px0.min((note_x - 3 * s as i64).max(0) as u32)
+    };
+    let py1 = if label.note.is_empty() {
+        l.y1 + 5 * s + GLYPH_H * s / 2
+    } else {
+        note_y + GLYPH_H * s + 4 * s
+    }
+    .min(img.height());
     for y in py0..py1 {
         for x in px0..img.width() {
             blend(img, x, y, bg, 0.7);
@@ -162,6 +176,9 @@ pub fn draw_colorbar(
     }
 
     draw_text(img, title_x as i32, title_y as i32, &title, s, fg);
+    if !label.note.is_empty() {
+        draw_text(img, note_x as i32, note_y as i32, &label.note, s, fg);
+    }
 
     let (lo, hi) = (range.0 as f64, range.1 as f64);
     for i in 0..5 {

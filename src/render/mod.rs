@@ -72,6 +72,8 @@ impl Slab {
 pub struct ColorBarLabel {
     pub title: String,
     pub unit: String,
+    /// A line under the bar (e.g. that the spheres are drawn shrunk); empty: none.
+    pub note: String,
 }
 
 /// Everything needed to draw one picture.

@@ -304,6 +304,7 @@ fn colour_bar_matches_colour_map() {
     f.colorbar = Some(ColorBarLabel {
         title: "LFFS".into(),
         unit: "rad/s".into(),
+        note: String::new(),
     });
     let (w, h) = (640, 360);
     let img = r.render_rgba(&f, w, h).expect("render");

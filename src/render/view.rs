@@ -122,7 +122,8 @@ pub struct ViewOptions {
     /// Draw the plates' glued spheres (grey).
     pub show_walls: bool,
     pub show_box: bool,
-    /// Drawn sphere radius / true radius (below 1 opens the packing so the network shows).
+    /// Drawn sphere radius / true radius (below 1 opens the packing so the network shows; see
+    /// [`default_sphere_scale`]).
     pub sphere_scale: f32,
 }
 
@@ -141,6 +142,32 @@ impl Default for ViewOptions {
             show_box: true,
             sphere_scale: 1.0,
         }
+    }
+}
+
+/// Drawn sphere radius / true radius when a force network is shown: at full size the spheres
+/// hide the links between their centres.
+pub const NETWORK_SPHERE_SCALE: f32 = 0.5;
+
+/// The sphere scale to draw with unless one is asked for: [`NETWORK_SPHERE_SCALE`] when a
+/// network is shown, else full size.
+pub fn default_sphere_scale(show_strong: bool, show_weak: bool) -> f32 {
+    if show_strong || show_weak {
+        NETWORK_SPHERE_SCALE
+    } else {
+        1.0
+    }
+}
+
+/// The colour bar's note for spheres drawn at `scale` × their radius (none at full size).
+pub fn sphere_note(scale: f32) -> String {
+    if scale.is_finite() && scale > 0.0 && scale < 1.0 {
+        format!(
+            "spheres at {} x radius",
+            super::colorbar::format_tick(f64::from(scale))
+        )
+    } else {
+        String::new()
     }
 }
 
@@ -282,16 +309,17 @@ pub fn build_view_with(s: &Snapshot, opts: &ViewOptions, values: Option<Vec<f64>
             auto_range(&shown)
         }
     };
-    out.label = Some(ColorBarLabel {
-        title: opts.color_by.ascii_name().into(),
-        unit: opts.color_by.unit().into(),
-    });
     out.spheres.reserve(s.len());
     let scale = if opts.sphere_scale > 0.0 && opts.sphere_scale.is_finite() {
         opts.sphere_scale
     } else {
         1.0
     };
+    out.label = Some(ColorBarLabel {
+        title: opts.color_by.ascii_name().into(),
+        unit: opts.color_by.unit().into(),
+        note: sphere_note(scale),
+    });
     for (i, v) in values.iter().enumerate().take(n) {
         out.spheres.push(Sphere {
             center: f32x3(s.pos[i]),

@@ -111,3 +111,51 @@ fn matches_the_reference_image() {
         path.display()
     );
 }
+
+/// Share of the picture's pixels in the strong network's colours (orange to red, shaded): red
+/// well above green and blue, which neither viridis, the grey plates nor the background reach.
+fn network_share(img: &image::RgbaImage) -> f64 {
+    let n = img
+        .pixels()
+        .filter(|p| {
+            let [r, g, b, _] = p.0.map(i32::from);
+            r > 100 && r > g + 50 && r > b + 80
+        })
+        .count();
+    n as f64 / (img.width() * img.height()) as f64
+}
+
+/// The default frame (`fivefold run --frames-every`, and `fivefold` without a display) of a
+/// compacting packing shows its strong network; at full size the spheres hide it.
+#[test]
+fn the_strong_network_shows_in_a_default_frame() {
+    let s = super::common::default_state(20_000).snapshot();
+    let opts = fivefold::cmd::run::frame_view_options();
+    assert!(opts.show_strong && opts.sphere_scale < 1.0);
+    let picture = |o: &ViewOptions| {
+        let v = build_view(&s, o);
+        assert!(v.strong > 200, "{} strong contacts", v.strong);
+        let img = renderer()
+            .render_rgba(&v.frame(o, v.default_camera()), 640, 360)
+            .unwrap();
+        (network_share(&img), img, v)
+    };
+    let (shrunk, img, v) = picture(&opts);
+    let (full, full_img, _) = picture(&ViewOptions {
+        sphere_scale: 1.0,
+        ..opts
+    });
+    let dir = std::env::temp_dir();
+    let _ = img.save(dir.join("fivefold_default_frame_network.png"));
+    let _ = full_img.save(dir.join("fivefold_default_frame_full_size.png"));
+    eprintln!("network pixels: {shrunk:.4} of the default frame, {full:.4} at full size");
+    assert!(
+        v.label.as_ref().is_some_and(|l| l.note.contains("0.5")),
+        "{:?}",
+        v.label
+    );
+    assert!(
+        shrunk > 0.012 && full < 0.006 && shrunk > 5.0 * full,
+        "network pixels: {shrunk:.4} of the default frame, {full:.4} at full size"
+    );
+}
