@@ -11,6 +11,7 @@
 //!
 //! The library parses no flags: `cmd/gui.rs` turns the command line into [`ExplorerOptions`].
 
+pub mod axes;
 pub mod bench;
 mod blit;
 pub mod budget;
@@ -166,6 +167,10 @@ pub struct ExplorerApp {
     picked: Option<u32>,
     picked_fields: Option<(u64, crate::analysis::grain::GrainFields)>,
     vy_profile: (u64, Vec<[f64; 2]>),
+    /// The plot shown enlarged in its own window (index into [`ExplorerApp::plot_specs`]).
+    pub enlarged_plot: Option<usize>,
+    /// Folder of the plots' CSV files.
+    pub plots_dir: std::path::PathBuf,
     pub status: String,
     scene_path: String,
     params: Vec<(Param, f64)>,
@@ -256,6 +261,8 @@ impl ExplorerApp {
             picked: None,
             picked_fields: None,
             vy_profile: (u64::MAX, vec![]),
+            enlarged_plot: None,
+            plots_dir: std::path::PathBuf::from("plots"),
             status: String::new(),
             scene_path: String::new(),
             params: vec![],
@@ -458,7 +465,8 @@ impl ExplorerApp {
                 });
             egui::Panel::bottom("plots")
                 .frame(panel_frame)
-                .default_size(200.0)
+                .default_size(220.0)
+                .min_size(170.0)
                 .resizable(true)
                 .show(ui, |ui| self.plots(ui));
         }

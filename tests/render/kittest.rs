@@ -2,7 +2,7 @@
 //! software rasterizer (lavapipe or llvmpipe), and widgets are found and clicked through the
 //! accessibility tree, as a user would.
 
-use egui_kittest::kittest::Queryable;
+use egui_kittest::kittest::{NodeT, Queryable};
 use egui_kittest::wgpu::{WgpuTestRenderer, create_render_state, default_wgpu_setup};
 use egui_kittest::{Harness, HarnessBuilder};
 use fivefold::app::{ExplorerApp, ExplorerOptions};
@@ -230,4 +230,87 @@ fn kittest_panels_hide_and_come_back() {
     h.get_by_label("Show panels").click();
     step_until(&mut h, |app| app.panels);
     assert!(h.query_by_label("Run").is_some(), "controls back");
+}
+
+/// Labels of the window that read as numbers (the plots' tick labels), with where they are.
+fn number_labels(h: &Harness<'static, ExplorerApp>) -> Vec<(f64, egui::Rect)> {
+    h.query_all_by_role(egui::accesskit::Role::Label)
+        .filter_map(|n| {
+            // egui gives a label's text as the node's value.
+            let v: f64 = n.accesskit_node().value()?.parse().ok()?;
+            Some((v, n.rect()))
+        })
+        .collect()
+}
+
+#[test]
+fn kittest_plots_show_tick_labels_enlarge_and_save_their_data() {
+    let mut h = harness();
+    let dir = tempfile::tempdir().unwrap();
+    h.state_mut().plots_dir = dir.path().to_path_buf();
+    h.get_by_label("Run").click();
+    step_until(&mut h, |app| {
+        app.frame.as_ref().is_some_and(|f| f.series.rows.len() >= 4)
+    });
+    h.get_by_label("Pause").click();
+    step_until(&mut h, |app| app.frame.as_ref().is_some_and(|f| !f.running));
+    // Each small plot: x ticks under it, y ticks beside it, the x axis' title with its unit.
+    let png = std::env::var_os("FIVEFOLD_TEST_PNG").map(std::path::PathBuf::from);
+    if let Some(d) = &png {
+        h.render()
+            .unwrap()
+            .save(d.join("kittest_plots.png"))
+            .unwrap();
+    }
+    let small = number_labels(&h);
+    assert!(small.len() >= 12, "{} tick labels: {small:?}", small.len());
+    assert!(h.query_all_by_label("t (s)").count() >= 4);
+    assert!(h.query_by_label("v_y (m/s)").is_some());
+    // The P_w plot's ticks: in the plot's column, round numbers, some of them along x (time,
+    // from 0) and some along y.
+    let plot = h.get_by_label("plot of P_w (Pa) against t (s)").rect();
+    let mine: Vec<(f64, egui::Rect)> = small
+        .iter()
+        .copied()
+        .filter(|(_, r)| r.center().x > plot.min.x - 60.0 && r.center().x < plot.max.x + 5.0)
+        .collect();
+    let below = mine
+        .iter()
+        .filter(|(_, r)| r.min.y >= plot.max.y - 2.0)
+        .count();
+    let beside = mine
+        .iter()
+        .filter(|(_, r)| r.max.x <= plot.min.x + 2.0)
+        .count();
+    assert!(
+        below >= 1 && beside >= 2,
+        "P_w ticks: {mine:?} around {plot:?}"
+    );
+
+    // Enlarged: a window with more ticks, and its data as CSV.
+    h.get_by_label("plot of P_w (Pa) against t (s)").click();
+    step_until(&mut h, |app| app.enlarged_plot == Some(0));
+    h.step();
+    if let Some(d) = &png {
+        h.render()
+            .unwrap()
+            .save(d.join("kittest_plot_enlarged.png"))
+            .unwrap();
+    }
+    let big = number_labels(&h);
+    assert!(
+        big.len() >= small.len() + 6,
+        "{} → {} tick labels",
+        small.len(),
+        big.len()
+    );
+    h.get_by_label("Save CSV").click();
+    step_until(&mut h, |app| app.status.starts_with("saved"));
+    let rows = h.state().frame.as_ref().unwrap().series.rows.len();
+    let files: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+    assert_eq!(files.len(), 1);
+    let text = std::fs::read_to_string(files[0].as_ref().unwrap().path()).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next(), Some("t_s,p_wall_Pa"));
+    assert_eq!(lines.count(), rows, "one line per time-series row");
 }
