@@ -33,14 +33,42 @@ pub const PALETTE: [RGBColor; 6] = [
     RGBColor(23, 190, 207),
 ];
 
-/// One curve: points with optional symmetric error bars (on y, or on x when the panel is
-/// `transposed`).
+/// Error bars of a curve's points: ± a half-width each, or an interval [lo, hi] each (e.g. a
+/// bootstrap interval, not symmetric about the estimate).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ErrorBars {
+    Symmetric(Vec<f64>),
+    Interval(Vec<f64>, Vec<f64>),
+}
+
+impl ErrorBars {
+    /// The bar of point `k`: its low and high end around `v` (None without a finite bar).
+    pub fn ends(&self, k: usize, v: f64) -> Option<(f64, f64)> {
+        let (lo, hi) = match self {
+            ErrorBars::Symmetric(e) => {
+                let e = *e.get(k)?;
+                (v - e, v + e)
+            }
+            ErrorBars::Interval(lo, hi) => (*lo.get(k)?, *hi.get(k)?),
+        };
+        (lo.is_finite() && hi.is_finite()).then_some((lo, hi))
+    }
+}
+
+/// Half-widths, one per point.
+impl FromIterator<f64> for ErrorBars {
+    fn from_iter<I: IntoIterator<Item = f64>>(iter: I) -> Self {
+        ErrorBars::Symmetric(iter.into_iter().collect())
+    }
+}
+
+/// One curve: points with optional error bars (on y, or on x when the panel is `transposed`).
 #[derive(Clone, Debug, Default)]
 pub struct Curve {
     pub name: String,
     pub x: Vec<f64>,
     pub y: Vec<f64>,
-    pub err: Option<Vec<f64>>,
+    pub err: Option<ErrorBars>,
     /// Draw markers (and no line).
     pub points: bool,
 }
@@ -115,39 +143,50 @@ fn draw_panel<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let xs = p.curves.iter().flat_map(|c| {
-        let e = c.err.clone().unwrap_or_default();
-        c.x.iter()
-            .enumerate()
-            .flat_map(move |(k, &x)| {
-                let d = if p.transposed {
-                    e.get(k).copied().unwrap_or(0.0)
-                } else {
-                    0.0
-                };
-                let d = if d.is_finite() { d } else { 0.0 };
-                [x - d, x + d]
-            })
-            .collect::<Vec<_>>()
-    });
-    let xr = range(xs);
-    let ys = p.curves.iter().flat_map(|c| {
-        let e = c.err.clone().unwrap_or_default();
-        c.y.iter()
-            .enumerate()
-            .flat_map(move |(k, &y)| {
-                let d = if p.transposed {
-                    0.0
-                } else {
-                    e.get(k).copied().unwrap_or(0.0)
-                };
-                let d = if d.is_finite() { d } else { 0.0 };
-                [y - d, y + d]
-            })
-            .collect::<Vec<_>>()
-    });
-    let yr = range(ys);
-    let mut chart = ChartBuilder::on(area)
+    // The ranges hold the error bars too.
+    let ends = |c: &Curve, along_x: bool| -> Vec<f64> {
+        let mut v = Vec::new();
+        for (k, (&x, &y)) in c.x.iter().zip(&c.y).enumerate() {
+            let value = if along_x { x } else { y };
+            v.push(value);
+            if p.transposed == along_x
+                && let Some((lo, hi)) = c.err.as_ref().and_then(|e| e.ends(k, value))
+            {
+                v.extend([lo, hi]);
+            }
+        }
+        v
+    };
+    let xr = range(p.curves.iter().flat_map(|c| ends(c, true)));
+    let yr = range(p.curves.iter().flat_map(|c| ends(c, false)));
+    // The legend goes under the chart, never over the data.
+    let named: Vec<(usize, &str)> = p
+        .curves
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| !c.name.is_empty())
+        .map(|(k, c)| (k, c.name.as_str()))
+        .collect();
+    let (area_w, area_h) = area.dim_in_pixel();
+    // Two columns when the longest name fits in one (about 7 px a character at 13 px).
+    let longest = named
+        .iter()
+        .map(|(_, n)| n.chars().count())
+        .max()
+        .unwrap_or(0) as u32;
+    let legend_cols = if named.len() > 2 && 2 * (7 * longest + 40) + 100 <= area_w {
+        2
+    } else {
+        1
+    };
+    let legend_rows = named.len().div_ceil(legend_cols) as u32;
+    let legend_h = if named.is_empty() {
+        0
+    } else {
+        8 + 18 * legend_rows
+    };
+    let (chart_area, legend_area) = area.split_vertically(area_h.saturating_sub(legend_h));
+    let mut chart = ChartBuilder::on(&chart_area)
         .caption(&p.title, ("sans-serif", 18).into_font())
         .margin(12)
         .x_label_area_size(42)
@@ -172,59 +211,89 @@ where
                 .filter(|(x, y)| finite(**x, **y))
                 .map(|(x, y)| (*x, *y))
                 .collect();
-        let series = if c.points {
+        if c.points {
             chart
                 .draw_series(
                     pts.iter()
                         .map(|&(x, y)| Circle::new((x, y), 3, color.filled())),
                 )
-                .map_err(pe)?
+                .map_err(pe)?;
         } else {
             chart
                 .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                .map_err(pe)?
-        };
-        if !c.name.is_empty() {
-            series.label(c.name.as_str()).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
-            });
+                .map_err(pe)?;
         }
         if let Some(err) = &c.err {
             let bars: Vec<PathElement<(f64, f64)>> =
                 c.x.iter()
                     .zip(&c.y)
-                    .zip(err)
-                    .filter(|((x, y), e)| finite(**x, **y) && e.is_finite())
-                    .flat_map(|((&x, &y), &e)| {
+                    .enumerate()
+                    .filter(|(_, (x, y))| finite(**x, **y))
+                    .filter_map(|(k, (&x, &y))| {
+                        let (lo, hi) = err.ends(k, if p.transposed { x } else { y })?;
                         let style = color.stroke_width(1);
-                        if p.transposed {
+                        Some(if p.transposed {
                             let cap = 0.008 * (yr.1 - yr.0);
                             vec![
-                                PathElement::new(vec![(x - e, y), (x + e, y)], style),
-                                PathElement::new(vec![(x - e, y - cap), (x - e, y + cap)], style),
-                                PathElement::new(vec![(x + e, y - cap), (x + e, y + cap)], style),
+                                PathElement::new(vec![(lo, y), (hi, y)], style),
+                                PathElement::new(vec![(lo, y - cap), (lo, y + cap)], style),
+                                PathElement::new(vec![(hi, y - cap), (hi, y + cap)], style),
                             ]
                         } else {
                             let cap = 0.008 * (xr.1 - xr.0);
                             vec![
-                                PathElement::new(vec![(x, y - e), (x, y + e)], style),
-                                PathElement::new(vec![(x - cap, y - e), (x + cap, y - e)], style),
-                                PathElement::new(vec![(x - cap, y + e), (x + cap, y + e)], style),
+                                PathElement::new(vec![(x, lo), (x, hi)], style),
+                                PathElement::new(vec![(x - cap, lo), (x + cap, lo)], style),
+                                PathElement::new(vec![(x - cap, hi), (x + cap, hi)], style),
                             ]
-                        }
+                        })
                     })
+                    .flatten()
                     .collect();
             chart.draw_series(bars).map_err(pe)?;
         }
     }
-    if p.curves.iter().any(|c| !c.name.is_empty()) {
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 13).into_font())
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
+    draw_legend(&legend_area, p, &named, legend_cols)?;
+    Ok(())
+}
+
+/// The legend in its strip under the chart: a line (or a dot, for markers; with a bar when
+/// the curve has error bars) and the curve's name, in `cols` columns.
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    p: &Panel,
+    named: &[(usize, &str)],
+    cols: usize,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    let (w, _) = area.dim_in_pixel();
+    let col_w = (w as i32 - 100) / cols.max(1) as i32;
+    let font = ("sans-serif", 13).into_font();
+    for (slot, &(k, name)) in named.iter().enumerate() {
+        let color = PALETTE[k % PALETTE.len()];
+        let c = &p.curves[k];
+        let x = 90 + (slot % cols) as i32 * col_w;
+        let y = 4 + (slot / cols) as i32 * 18 + 9;
+        if c.points {
+            area.draw(&Circle::new((x + 9, y), 3, color.filled()))
+                .map_err(pe)?;
+        } else {
+            area.draw(&PathElement::new(
+                vec![(x, y), (x + 18, y)],
+                color.stroke_width(2),
+            ))
+            .map_err(pe)?;
+        }
+        if c.err.is_some() {
+            area.draw(&PathElement::new(
+                vec![(x + 9, y - 6), (x + 9, y + 6)],
+                color.stroke_width(1),
+            ))
+            .map_err(pe)?;
+        }
+        area.draw(&Text::new(name.to_string(), (x + 24, y - 7), font.clone()))
             .map_err(pe)?;
     }
     Ok(())
@@ -250,7 +319,12 @@ fn fmt_tick(v: f64, span: f64) -> String {
     } else {
         2
     };
-    format!("{v:.decimals$}")
+    let t = format!("{v:.decimals$}");
+    // A tick that rounds to zero reads 0, not −0.00.
+    match t.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => t,
+    }
 }
 
 /// Grouped bar chart: one group per category, one bar per series within it; values in [0, 1]
@@ -275,7 +349,8 @@ pub fn bars(
             .margin(16)
             .x_label_area_size(50)
             .y_label_area_size(70)
-            .build_cartesian_2d(0.0..n as f64, lo.min(0.0)..hi.max(1.0))
+            // Headroom above the bars for the legend in the upper right.
+            .build_cartesian_2d(0.0..n as f64, lo.min(0.0)..1.3 * hi.max(1.0))
             .map_err(pe)?;
         let cats: Vec<String> = categories.iter().map(|s| s.to_string()).collect();
         chart
@@ -328,4 +403,26 @@ pub fn bars(
     }
     std::fs::rename(&tmp, path)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn error_bars_give_their_ends() {
+        let s: ErrorBars = [0.1, f64::NAN].into_iter().collect();
+        assert_eq!(s.ends(0, 1.0), Some((0.9, 1.1)));
+        assert_eq!(s.ends(1, 1.0), None);
+        assert_eq!(s.ends(2, 1.0), None);
+        let i = ErrorBars::Interval(vec![-0.5], vec![0.1]);
+        assert_eq!(i.ends(0, 0.0), Some((-0.5, 0.1)));
+    }
+
+    #[test]
+    fn a_tick_that_rounds_to_zero_reads_zero() {
+        assert_eq!(fmt_tick(-1e-9, 1.0), "0.0");
+        assert_eq!(fmt_tick(-0.25, 1.0), "-0.2");
+        assert_eq!(fmt_tick(-0.3, 0.5), "-0.30");
+    }
 }

@@ -200,21 +200,17 @@ fn write_figures(r: &Referee, put: &mut impl FnMut(&str) -> PathBuf) -> anyhow::
                 x_label: "coarse-graining width w (mean diameters d)".into(),
                 y_label: "correlation coefficient (1)".into(),
                 curves: vec![
-                    curve(
-                        "partial Spearman (plates fixed)",
-                        mine.iter().map(|x| x.partial.estimate).collect(),
-                        false,
-                    ),
-                    curve(
-                        "95 % block-bootstrap low",
-                        mine.iter().map(|x| x.partial.lo).collect(),
-                        true,
-                    ),
-                    curve(
-                        "95 % block-bootstrap high",
-                        mine.iter().map(|x| x.partial.hi).collect(),
-                        true,
-                    ),
+                    Curve {
+                        err: Some(plot::ErrorBars::Interval(
+                            mine.iter().map(|x| x.partial.lo).collect(),
+                            mine.iter().map(|x| x.partial.hi).collect(),
+                        )),
+                        ..curve(
+                            "partial Spearman (plates fixed), 95 % block-bootstrap interval",
+                            mine.iter().map(|x| x.partial.estimate).collect(),
+                            true,
+                        )
+                    },
                     curve(
                         "Spearman (raw)",
                         mine.iter().map(|x| x.spearman.estimate).collect(),

@@ -64,7 +64,7 @@ fn lffs_bin_panels(r: &Report) -> Vec<Panel> {
         .enumerate()
         .map(|(k, f)| Panel {
             title: format!("{} by LFFS quantile", f.label),
-            x_label: "LFFS (bin mean)".into(),
+            x_label: "LFFS, bin mean (1)".into(),
             y_label: format!("{} ({})", f.label, f.unit),
             curves: vec![Curve {
                 name: "bin mean ± s.e.".into(),
@@ -129,7 +129,7 @@ impl<'a> TimeSeries<'a> {
     fn panel(title: &str, y: &str, curves: Vec<Curve>) -> Panel {
         Panel {
             title: title.into(),
-            x_label: "shear strain γ".into(),
+            x_label: "shear strain γ (1)".into(),
             y_label: y.into(),
             curves,
             transposed: false,
