@@ -1,4 +1,5 @@
-//! `fivefold render`: PNG frames of a simulated scene or of a LAMMPS dump.
+//! `fivefold render`: PNG frames of a simulated scene or of a LAMMPS dump, and optionally a
+//! video of them (`--video`, through ffmpeg).
 
 use crate::render::view::{
     ColorBy, ViewOptions, build_view, default_sphere_scale, parse_color_by, parse_slab,
@@ -55,6 +56,13 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Also encode the frames into a video (e.g. `run.mp4`) with `ffmpeg`, which must be on
+    /// the PATH.
+    #[arg(long, value_name = "FILE.mp4")]
+    pub video: Option<PathBuf>,
+    /// Frames per second of the video.
+    #[arg(long, default_value_t = 10.0)]
+    pub fps: f64,
 }
 
 fn check_scale(a: &RenderArgs) -> Result<()> {
@@ -157,16 +165,30 @@ fn bar(len: u64, quiet: bool, what: &str) -> Option<indicatif::ProgressBar> {
 /// `fivefold render`: frames of a dump or of a simulated scene, and their render times.
 pub fn run(a: &RenderArgs) -> Result<()> {
     check_scale(a)?;
+    // Before any simulating: a missing ffmpeg is said at once, not after the frames.
+    let ffmpeg = match &a.video {
+        Some(v) => {
+            if !(a.fps.is_finite() && a.fps > 0.0) {
+                bail!("--fps must be a positive number, got {}", a.fps);
+            }
+            Some(
+                crate::render::video::locate("ffmpeg")
+                    .with_context(|| format!("--video {}", v.display()))?,
+            )
+        }
+        None => None,
+    };
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
     let mut renderer = Renderer::new_headless()?;
     eprintln!("renderer: {}", renderer.adapter_info());
     let path = PathBuf::from(&a.input);
-    let times = if a.input != "default" && crate::io::dump::is_dump(&path) {
+    let written = if a.input != "default" && crate::io::dump::is_dump(&path) {
         render_dump(a, &path, &mut renderer)?
     } else {
         render_scene(a, &path, &mut renderer)?
     };
+    let times: Vec<f64> = written.iter().map(|(_, t)| *t).collect();
     if !times.is_empty() {
         let mean = times.iter().sum::<f64>() / times.len() as f64;
         eprintln!(
@@ -179,11 +201,25 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             1e3 * times.iter().cloned().fold(f64::INFINITY, f64::min)
         );
     }
+    if let (Some(video), Some(ffmpeg)) = (&a.video, &ffmpeg) {
+        let frames: Vec<PathBuf> = written.into_iter().map(|(p, _)| p).collect();
+        crate::render::video::encode_png_frames(ffmpeg, &frames, a.fps, video)?;
+        eprintln!(
+            "video {} ({} frames at {} frames/s)",
+            video.display(),
+            frames.len(),
+            a.fps
+        );
+    }
     Ok(())
 }
 
-/// Every frame of the dump at `path` (seed material); returns the render times.
-fn render_dump(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<Vec<f64>> {
+/// Every frame of the dump at `path` (seed material); returns the files and render times.
+fn render_dump(
+    a: &RenderArgs,
+    path: &Path,
+    renderer: &mut Renderer,
+) -> Result<Vec<(PathBuf, f64)>> {
     let opts = a.view_options();
     let mut times = Vec::new();
     let frames = crate::io::dump::read_dump(path)?;
@@ -195,7 +231,8 @@ fn render_dump(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<V
     for (k, f) in frames.iter().enumerate() {
         let s = crate::analysis::snapshot_from_dump(f, &material);
         let out = a.out.join(format!("frame_{k:05}_step_{:010}.png", s.step));
-        times.push(write_frame(renderer, &s, &opts, a.size, &out)?);
+        let t = write_frame(renderer, &s, &opts, a.size, &out)?;
+        times.push((out, t));
         if let Some(b) = &b {
             b.inc(1);
         }
@@ -207,8 +244,12 @@ fn render_dump(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<V
 }
 
 /// The scene at `path` (or the default) simulated for `--steps`, a frame every `--every`
-/// steps and at the start and end; returns the render times.
-fn render_scene(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<Vec<f64>> {
+/// steps and at the start and end; returns the files and render times.
+fn render_scene(
+    a: &RenderArgs,
+    path: &Path,
+    renderer: &mut Renderer,
+) -> Result<Vec<(PathBuf, f64)>> {
     let opts = a.view_options();
     let mut times = Vec::new();
     if a.every == 0 {
@@ -227,10 +268,11 @@ fn render_scene(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<
     };
     let (mut state, _) = crate::run::start(&scene, &file, &text)?;
     let b = bar(a.steps, a.quiet, "steps");
-    let mut write = |state: &RunState, times: &mut Vec<f64>| -> Result<()> {
+    let mut write = |state: &RunState, times: &mut Vec<(PathBuf, f64)>| -> Result<()> {
         let s = state.snapshot();
         let out = a.out.join(format!("frame_{:010}.png", s.step));
-        times.push(write_frame(renderer, &s, &opts, a.size, &out)?);
+        let t = write_frame(renderer, &s, &opts, a.size, &out)?;
+        times.push((out, t));
         Ok(())
     };
     write(&state, &mut times)?;

@@ -17,6 +17,7 @@ mod cull;
 mod font;
 mod headless;
 mod scene;
+pub mod video;
 pub mod view;
 
 #[cfg(test)]

@@ -14,4 +14,5 @@ mod kittest_rerun;
 #[cfg(all(feature = "gui", feature = "rerun"))]
 #[path = "../record/receiver.rs"]
 mod receiver;
+mod video;
 mod view;
