@@ -314,3 +314,26 @@ fn kittest_plots_show_tick_labels_enlarge_and_save_their_data() {
     assert_eq!(lines.next(), Some("t_s,p_wall_Pa"));
     assert_eq!(lines.count(), rows, "one line per time-series row");
 }
+
+#[test]
+fn kittest_spheres_shrink_while_a_network_is_shown() {
+    let mut h = harness();
+    assert!(h.state().opts.show_strong && h.state().sphere_auto);
+    assert_eq!(h.state().opts.sphere_scale, 0.5);
+    h.get_by_label("strong (F_n > threshold)").click();
+    step_until(&mut h, |app| !app.opts.show_strong);
+    assert_eq!(
+        h.state().opts.sphere_scale,
+        1.0,
+        "full size without a network"
+    );
+    h.get_by_label("weak").click();
+    step_until(&mut h, |app| app.opts.show_weak);
+    assert_eq!(h.state().opts.sphere_scale, 0.5);
+    // Set by hand, the size stays.
+    h.get_by_label("auto size (0.5 with a network)").click();
+    step_until(&mut h, |app| !app.sphere_auto);
+    h.get_by_label("weak").click();
+    step_until(&mut h, |app| !app.opts.show_weak);
+    assert_eq!(h.state().opts.sphere_scale, 0.5);
+}
