@@ -177,6 +177,21 @@ fn check_frame(files: &BTreeMap<String, Read>, s: &Snapshot) {
     let g = &files[&VtkSeries::file_name("grains", s.step)];
     assert_eq!(g.counts, [n, n, 0, 0]);
     check_arrays(g, "point", &GRAIN_ARRAYS, n);
+    // The module's documented lists say what the files hold.
+    let listed = |l: &[(&str, u32)]| -> Vec<(String, usize)> {
+        l.iter()
+            .map(|(n, c)| (n.to_string(), *c as usize))
+            .collect()
+    };
+    let ours = |l: &[(&str, usize)]| -> Vec<(String, usize)> {
+        l.iter().map(|(n, c)| (n.to_string(), *c)).collect()
+    };
+    assert_eq!(
+        listed(&fivefold::record::vtk::GRAIN_ARRAYS),
+        ours(&GRAIN_ARRAYS)
+    );
+    assert_eq!(listed(&fivefold::record::vtk::PLATE_ARRAYS).len(), 4);
+    assert_eq!(listed(&fivefold::record::vtk::CONTACT_ARRAYS).len(), 9);
     let xyz = g.get("points", "xyz");
     let vel = g.get("point", "velocity");
     let omega = g.get("point", "omega");
@@ -386,4 +401,40 @@ fn run_vtk_writes_a_frame_series_that_a_resume_continues() {
             assert!(dir.path().join("vtk").join(f).is_file(), "{f}");
         }
     }
+}
+
+#[test]
+fn the_scene_key_vtk_every_writes_frames_without_the_flag() {
+    use fivefold::cmd::run::{RunArgs, run};
+    let text =
+        fivefold::scene::DEFAULT_SCENE.replace("dump_every = 0", "dump_every = 0\nvtk_every = 150");
+    assert_ne!(text, fivefold::scene::DEFAULT_SCENE);
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("scene.toml");
+    std::fs::write(&scene, &text).unwrap();
+    run(RunArgs {
+        scene: Some(scene),
+        out: Some(dir.path().join("out")),
+        steps: Some(300),
+        quiet: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let c = Collection::open(&dir.path().join("out/vtk/contacts.pvd"), |_| true).unwrap();
+    let files: Vec<&str> = c.entries.iter().map(|(_, f)| f.as_str()).collect();
+    assert_eq!(
+        files,
+        [
+            "contacts_0000000000.vtp",
+            "contacts_0000000150.vtp",
+            "contacts_0000000300.vtp"
+        ]
+    );
+    // A misspelt key is refused, naming it.
+    let bad = fivefold::scene::Scene::parse(
+        &fivefold::scene::DEFAULT_SCENE.replace("dump_every = 0", "vtk_evry = 5"),
+        "bad.toml",
+    )
+    .unwrap_err();
+    assert!(format!("{bad:#}").contains("vtk_evry"), "{bad:#}");
 }
