@@ -10,7 +10,6 @@ pub mod dem;
 pub mod energy;
 pub mod io;
 pub mod observe;
-#[cfg(feature = "rerun")]
 pub mod record;
 #[cfg(feature = "render")]
 pub mod render;

@@ -11,6 +11,7 @@
 //!
 //! The library parses no flags: `cmd/gui.rs` turns the command line into [`ExplorerOptions`].
 
+pub mod axes;
 pub mod bench;
 mod blit;
 pub mod budget;
@@ -139,6 +140,9 @@ pub struct ExplorerApp {
     /// The window draws with a software rasterizer (set each frame from eframe's adapter).
     software: bool,
     pub opts: ViewOptions,
+    /// The sphere size follows the networks (half size while one is shown, full size
+    /// otherwise) until the user sets it.
+    pub sphere_auto: bool,
     /// Slab settings kept while the slab is off.
     pub slab_on: bool,
     pub slab: Slab,
@@ -163,6 +167,10 @@ pub struct ExplorerApp {
     picked: Option<u32>,
     picked_fields: Option<(u64, crate::analysis::grain::GrainFields)>,
     vy_profile: (u64, Vec<[f64; 2]>),
+    /// The plot shown enlarged in its own window (index into [`ExplorerApp::plot_specs`]).
+    pub enlarged_plot: Option<usize>,
+    /// Folder of the plots' CSV files.
+    pub plots_dir: std::path::PathBuf,
     pub status: String,
     scene_path: String,
     params: Vec<(Param, f64)>,
@@ -228,9 +236,11 @@ impl ExplorerApp {
             panels: !options.hide_panels,
             opts: ViewOptions {
                 show_strong: true,
+                sphere_scale: crate::render::view::NETWORK_SPHERE_SCALE,
                 color_by: options.color_by.unwrap_or(ColorBy::Lffs),
                 ..ViewOptions::default()
             },
+            sphere_auto: true,
             slab_on: false,
             slab: Slab {
                 axis: 0,
@@ -251,6 +261,8 @@ impl ExplorerApp {
             picked: None,
             picked_fields: None,
             vy_profile: (u64::MAX, vec![]),
+            enlarged_plot: None,
+            plots_dir: std::path::PathBuf::from("plots"),
             status: String::new(),
             scene_path: String::new(),
             params: vec![],
@@ -385,6 +397,7 @@ impl ExplorerApp {
         // In an idle pass of the benchmark the window draws nothing until the pass ends.
         let bench_idle = self.bench_frame(ui.ctx());
         self.keys(ui);
+        self.sync_sphere_scale();
         self.panels_and_view(ui, gpu);
         self.key_list_overlay(ui.ctx());
         self.error_window(ui.ctx());
@@ -392,6 +405,16 @@ impl ExplorerApp {
         self.meter_budget(ui, bench_idle);
         if !bench_idle {
             self.schedule_repaint(ui.ctx());
+        }
+    }
+
+    /// The automatic sphere size: half size while a network is shown, else full size.
+    pub fn sync_sphere_scale(&mut self) {
+        if self.sphere_auto {
+            self.opts.sphere_scale = crate::render::view::default_sphere_scale(
+                self.opts.show_strong,
+                self.opts.show_weak,
+            );
         }
     }
 
@@ -442,7 +465,8 @@ impl ExplorerApp {
                 });
             egui::Panel::bottom("plots")
                 .frame(panel_frame)
-                .default_size(200.0)
+                .default_size(220.0)
+                .min_size(170.0)
                 .resizable(true)
                 .show(ui, |ui| self.plots(ui));
         }

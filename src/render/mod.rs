@@ -17,6 +17,7 @@ mod cull;
 mod font;
 mod headless;
 mod scene;
+pub mod video;
 pub mod view;
 
 #[cfg(test)]
@@ -72,6 +73,8 @@ impl Slab {
 pub struct ColorBarLabel {
     pub title: String,
     pub unit: String,
+    /// A line under the bar (e.g. that the spheres are drawn shrunk); empty: none.
+    pub note: String,
 }
 
 /// Everything needed to draw one picture.
