@@ -7,6 +7,7 @@ pub mod app;
 pub mod cmd;
 pub mod cputime;
 pub mod dem;
+pub mod export;
 pub mod io;
 pub mod observe;
 #[cfg(feature = "rerun")]

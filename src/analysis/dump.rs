@@ -5,16 +5,16 @@ use crate::dem::contact::{normal_elastic_energy, normal_force, pair_params};
 use crate::dem::material::sphere_mass;
 use crate::dem::{Domain, Material};
 use crate::io::dump::DumpFrame;
+use crate::io::roles::TypeRoles;
 use crate::snapshot::{Contact, PlateState, Snapshot};
 use glam::DVec3;
 
 /// Builds a [`Snapshot`] from a dump frame.
 ///
-/// - Grains: atoms of any type other than 2 and 3. If the dump has atoms of type 2 or 3 they
-///   are the glued spheres of the bottom (type 2, body 1) and top (type 3, body 2) plate, as
-///   `io::dump_text` writes them; without them every atom is a flowing grain and there are no
-///   plates. Grains come first, then the bottom, then the top plate spheres (input order kept
-///   within each group). Ids become `id − 1`.
+/// - Grains: atoms of the grain types of `roles`; atoms of its wall types are glued plate
+///   spheres, those below the middle of the frame's z extent the bottom plate (body 1), the
+///   others the top plate (body 2). Grains come first, then the bottom, then the top plate
+///   spheres (input order kept within each group). Ids become `id − 1`.
 /// - Masses from `material`'s density (plate spheres: infinite, as in the engine).
 /// - Contacts are recomputed from the overlaps with the elastic Hertz part of the contact law
 ///   only (`normal_force` at zero overlap rate, `normal_elastic_energy`); the tangential force
@@ -23,17 +23,19 @@ use glam::DVec3;
 /// - Plates: z and velocity are the means over their spheres, force the sum of the dump's
 ///   per-sphere forces (zero when the dump has no force columns).
 /// - Time and dt are unknown (zero); the step is the dump's timestep.
-pub fn snapshot_from_dump(frame: &DumpFrame, material: &Material) -> Snapshot {
+pub fn snapshot_from_dump(frame: &DumpFrame, material: &Material, roles: &TypeRoles) -> Snapshot {
     let n = frame.positions.len();
-    let has_plates = frame.types.iter().any(|&t| t == 2 || t == 3);
+    let z = |k: usize| frame.positions[k][2];
+    let zlo = (0..n).map(z).fold(f64::INFINITY, f64::min);
+    let zhi = (0..n).map(z).fold(f64::NEG_INFINITY, f64::max);
+    let mid = 0.5 * (zlo + zhi);
     let group = |k: usize| -> u8 {
-        if !has_plates {
-            return 0;
-        }
-        match frame.types.get(k) {
-            Some(2) => 1,
-            Some(3) => 2,
-            _ => 0,
+        if !roles.is_wall(frame.types.get(k).copied().unwrap_or(1)) {
+            0
+        } else if z(k) < mid {
+            1
+        } else {
+            2
         }
     };
     let mut order: Vec<usize> = (0..n).collect();

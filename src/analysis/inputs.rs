@@ -1,15 +1,27 @@
-//! What `fivefold analyze` reads: LAMMPS text dumps (every frame, with the seed material) or
-//! run folders holding `snap.*.bin` snapshots and `timeseries.csv`.
+//! What `fivefold analyze` reads: LAMMPS text dumps (every frame), fivefold run folders
+//! holding `snap.*.bin` snapshots and `timeseries.csv`, and folders of an exported LAMMPS run
+//! (`fivefold export lammps`: its dumps, `timeseries.csv` and `scene.toml`).
+//!
+//! Dumps carry no roles: the wall types are given or detected ([`crate::io::roles`]) and the
+//! decision is returned for the command to state. Their material is the seed's unless the
+//! dump's folder holds the `scene.toml` an export wrote.
 
+use crate::dem::Material;
+use crate::io::dump::DumpFrame;
+use crate::io::roles::{TypeRoles, decide_roles};
 use crate::observe::{SeriesRow, read_series};
 use crate::snapshot::Snapshot;
-use std::path::PathBuf;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
 
-/// The snapshots of all inputs in step order, and the run folders' time-series rows.
+/// The snapshots of all inputs in step order, the time-series rows, and for every input read
+/// from dumps the roles decided for its types.
 #[derive(Clone, Debug, Default)]
 pub struct Inputs {
     pub snapshots: Vec<Snapshot>,
     pub series: Vec<SeriesRow>,
+    /// (input, roles, material source) per dump input.
+    pub roles: Vec<(PathBuf, TypeRoles, String)>,
 }
 
 impl Inputs {
@@ -19,8 +31,9 @@ impl Inputs {
     }
 }
 
-/// Reads every input: a folder as a run folder, anything else as a dump.
-pub fn load_inputs(inputs: &[PathBuf]) -> anyhow::Result<Inputs> {
+/// Reads every input: a folder as a run folder, anything else as a dump. `walls` are the
+/// wall types of dumps (detected when `None`).
+pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<Inputs> {
     anyhow::ensure!(
         !inputs.is_empty(),
         "no inputs: give dump files or run folders"
@@ -28,22 +41,72 @@ pub fn load_inputs(inputs: &[PathBuf]) -> anyhow::Result<Inputs> {
     let mut all = Inputs::default();
     for input in inputs {
         if input.is_dir() {
-            read_run_folder(input, &mut all)?;
+            read_run_folder(input, walls, &mut all)?;
         } else {
             let frames = crate::io::dump::read_dump(input)?;
-            for f in &frames {
-                all.snapshots
-                    .push(super::snapshot_from_dump(f, &crate::dem::Material::SEED));
-            }
+            add_dump_frames(input, &frames, walls, &mut all)?;
         }
     }
     all.snapshots.sort_by_key(|s| s.step);
     Ok(all)
 }
 
-/// The folder's `snap.*.bin` snapshots (not the `.prev.bin` copies) in name order, and its
-/// `timeseries.csv` when there is one.
-fn read_run_folder(input: &std::path::Path, all: &mut Inputs) -> anyhow::Result<()> {
+/// The material of dumps in `dir`: its `scene.toml` (written by an export) or the seed's.
+pub fn dump_material(dir: Option<&Path>) -> anyhow::Result<(Material, String)> {
+    if let Some(dir) = dir {
+        let p = dir.join("scene.toml");
+        if p.exists() {
+            let text = std::fs::read_to_string(&p)
+                .with_context(|| format!("{}: cannot read", p.display()))?;
+            let scene = crate::scene::Scene::parse(&text, &p.display().to_string())?;
+            return Ok((scene.material(), format!("material from {}", p.display())));
+        }
+    }
+    Ok((
+        Material::SEED,
+        "seed material (no scene.toml beside the dump)".into(),
+    ))
+}
+
+fn add_dump_frames(
+    input: &Path,
+    frames: &[DumpFrame],
+    walls: Option<&[u32]>,
+    all: &mut Inputs,
+) -> anyhow::Result<()> {
+    let roles =
+        decide_roles(frames, walls).map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
+    let dir = if input.is_dir() {
+        Some(input)
+    } else {
+        input.parent()
+    };
+    let (material, source) = dump_material(dir)?;
+    for f in frames {
+        all.snapshots
+            .push(super::snapshot_from_dump(f, &material, &roles));
+    }
+    all.roles.push((input.to_path_buf(), roles, source));
+    Ok(())
+}
+
+/// The dump files of an exported LAMMPS run in `dir` (`dump.*.txt`, `*.lammpstrj`), by name.
+pub fn dump_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| {
+            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| {
+                (n.starts_with("dump.") && n.ends_with(".txt")) || n.ends_with(".lammpstrj")
+            })
+        })
+        .collect();
+    files.sort();
+    Ok(files)
+}
+
+/// The folder's `snap.*.bin` snapshots (not the `.prev.bin` copies) in name order, or else its
+/// dumps, and its `timeseries.csv` when there is one.
+fn read_run_folder(input: &Path, walls: Option<&[u32]>, all: &mut Inputs) -> anyhow::Result<()> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(input)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
@@ -53,11 +116,21 @@ fn read_run_folder(input: &std::path::Path, all: &mut Inputs) -> anyhow::Result<
         })
         .collect();
     files.sort();
-    anyhow::ensure!(
-        !files.is_empty(),
-        "{}: no snap.*.bin snapshots in this folder",
-        input.display()
-    );
+    if files.is_empty() {
+        let dumps = dump_files(input)?;
+        anyhow::ensure!(
+            !dumps.is_empty(),
+            "{}: no snap.*.bin snapshots and no dump.*.txt / *.lammpstrj dumps in this folder",
+            input.display()
+        );
+        let mut frames = Vec::new();
+        for d in &dumps {
+            frames.extend(crate::io::dump::read_dump(d)?);
+        }
+        frames.sort_by_key(|f| f.timestep);
+        frames.dedup_by_key(|f| f.timestep);
+        add_dump_frames(input, &frames, walls, all)?;
+    }
     for f in files {
         all.snapshots
             .push(crate::io::checkpoint::load::<Snapshot>(&f)?);

@@ -240,7 +240,7 @@ fn pressed_pair_stores_the_hertz_energy_half_each() {
         radii: vec![r, r],
         ..Default::default()
     };
-    let s = snapshot_from_dump(&frame, &m);
+    let s = snapshot_from_dump(&frame, &m, &crate::io::roles::TypeRoles::fivefold());
     assert_eq!(s.n_free, 2);
     assert!(s.plates.is_empty());
     assert_eq!(s.contacts.len(), 1);
@@ -277,7 +277,7 @@ fn dump_plate_types_become_plates() {
         velocities: Some(vec![[0.0, 1.0, 0.0], [0.0; 3], [0.0; 3], [0.0; 3]]),
         ..Default::default()
     };
-    let s = snapshot_from_dump(&frame, &m);
+    let s = snapshot_from_dump(&frame, &m, &crate::io::roles::TypeRoles::fivefold());
     assert_eq!(s.n_free, 2);
     assert_eq!(s.body, vec![0, 0, 1, 2]);
     assert_eq!(s.ids, vec![1, 3, 2, 0]);
@@ -599,14 +599,14 @@ fn run_folder_round_trip_through_cmd_analyze() {
         crate::io::checkpoint::save(&run.join(format!("snap.{k:06}.bin")), s).unwrap();
     }
     let out = dir.path().join("out");
-    crate::cmd::analyze::run(&[run], &out).unwrap();
+    crate::cmd::analyze::run(&[run], &out, None).unwrap();
     assert!(out.join("report.md").exists());
     // A dump of the same state is read too.
     let s = &spun_run(true)[2];
     let dump = dir.path().join("d.txt");
     std::fs::write(&dump, crate::io::dump_text(s)).unwrap();
     let out2 = dir.path().join("out2");
-    crate::cmd::analyze::run(&[dump], &out2).unwrap();
+    crate::cmd::analyze::run(&[dump], &out2, None).unwrap();
     assert!(is_png(&out2.join("profiles.png")));
 }
 

@@ -5,9 +5,13 @@ use crate::analysis::{AnalysisOptions, analyze};
 use anyhow::Result;
 use std::path::{Path, PathBuf};
 
-/// Analyses the snapshots of `inputs` in step order; the report goes to `out`.
-pub fn run(inputs: &[PathBuf], out: &Path) -> Result<()> {
-    let all = load_inputs(inputs)?;
+/// Analyses the snapshots of `inputs` in step order; the report goes to `out`. `walls` are
+/// the wall types of dump inputs (detected when `None`).
+pub fn run(inputs: &[PathBuf], out: &Path, walls: Option<&[u32]>) -> Result<()> {
+    let all = load_inputs(inputs, walls)?;
+    for (input, roles, material) in &all.roles {
+        println!("{}: {roles}; {material}", input.display());
+    }
     let report = analyze(
         &all.snapshots,
         all.series(),

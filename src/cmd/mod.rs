@@ -4,6 +4,7 @@
 pub mod analyze;
 pub mod bench;
 pub mod convergence;
+pub mod export;
 #[cfg(feature = "gui")]
 pub mod gui;
 pub mod progress;
@@ -61,7 +62,22 @@ pub enum Command {
         /// Output folder.
         #[arg(long, default_value = "out/analysis")]
         out: PathBuf,
+        /// Atom types of dumps that are wall or plate spheres, e.g. `3` or `2,3` (all others
+        /// are grains). Without it the roles are detected and the rule is printed.
+        #[arg(long, value_parser = parse_walls)]
+        walls: Option<Walls>,
     },
+    /// Hand a scene or checkpoint to another engine (`export lammps`).
+    Export(export::ExportArgs),
+}
+
+/// The wall types of `--walls`.
+#[derive(Clone, Debug)]
+pub struct Walls(pub Vec<u32>);
+
+/// Parses `--walls TYPES`.
+pub fn parse_walls(s: &str) -> Result<Walls, String> {
+    crate::io::roles::parse_types(s).map(Walls)
 }
 
 /// Runs the parsed command line.
@@ -75,7 +91,10 @@ pub fn main_with(cli: Cli) -> Result<()> {
         Some(Command::Run(a)) => run::run(a),
         Some(Command::Convergence { out }) => convergence::run(&out),
         Some(Command::Tessellate(a)) => tessellate::run(&a),
-        Some(Command::Analyze { inputs, out }) => analyze::run(&inputs, &out),
+        Some(Command::Analyze { inputs, out, walls }) => {
+            analyze::run(&inputs, &out, walls.as_ref().map(|w| w.0.as_slice()))
+        }
+        Some(Command::Export(a)) => export::run(&a),
         Some(Command::Bench(a)) => bench::run(&a),
     }
 }

@@ -52,6 +52,10 @@ pub struct RenderArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Dumps: atom types that are wall or plate spheres, e.g. `3` or `2,3` (all others are
+    /// grains). Without it the roles are detected and the rule printed.
+    #[arg(long, value_parser = super::parse_walls)]
+    pub walls: Option<super::Walls>,
 }
 
 fn check_scale(a: &RenderArgs) -> Result<()> {
@@ -155,7 +159,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let mut renderer = Renderer::new_headless()?;
     eprintln!("renderer: {}", renderer.adapter_info());
     let path = PathBuf::from(&a.input);
-    let times = if a.input != "default" && crate::io::dump::is_dump(&path) {
+    let times = if a.input != "default" && (crate::io::dump::is_dump(&path) || path.is_dir()) {
         render_dump(a, &path, &mut renderer)?
     } else {
         render_scene(a, &path, &mut renderer)?
@@ -175,18 +179,32 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// Every frame of the dump at `path` (seed material); returns the render times.
+/// Every frame of the dump at `path`, or of the dumps in the folder `path` (an exported
+/// LAMMPS run); the material comes from the folder's `scene.toml` or is the seed's. Returns
+/// the render times.
 fn render_dump(a: &RenderArgs, path: &Path, renderer: &mut Renderer) -> Result<Vec<f64>> {
+    use crate::analysis::inputs::{dump_files, dump_material};
     let opts = a.view_options();
     let mut times = Vec::new();
-    let frames = crate::io::dump::read_dump(path)?;
+    let (files, dir) = if path.is_dir() {
+        (dump_files(path)?, Some(path))
+    } else {
+        (vec![path.to_path_buf()], path.parent())
+    };
+    let mut frames = Vec::new();
+    for f in &files {
+        frames.extend(crate::io::dump::read_dump(f)?);
+    }
     if frames.is_empty() {
         bail!("{}: no frames", path.display());
     }
-    let material = Scene::parse(DEFAULT_SCENE, crate::scene::DEFAULT_SCENE_FILE)?.material();
+    let roles = crate::io::roles::decide_roles(&frames, a.walls.as_ref().map(|w| w.0.as_slice()))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let (material, source) = dump_material(dir)?;
+    eprintln!("{}: {roles}; {source}", path.display());
     let b = bar(frames.len() as u64, a.quiet, "frames");
     for (k, f) in frames.iter().enumerate() {
-        let s = crate::analysis::snapshot_from_dump(f, &material);
+        let s = crate::analysis::snapshot_from_dump(f, &material, &roles);
         let out = a.out.join(format!("frame_{k:05}_step_{:010}.png", s.step));
         times.push(write_frame(renderer, &s, &opts, a.size, &out)?);
         if let Some(b) = &b {

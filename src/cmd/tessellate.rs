@@ -1,6 +1,7 @@
 //! `fivefold tessellate`: radical tessellation of a LAMMPS/LIGGGHTS text dump.
 
 use crate::io::dump::DumpFrame;
+use crate::io::roles::{TypeRoles, decide_roles};
 use crate::tess::{Filters, TessInput, summarize, tessellate, write_cells_csv};
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
@@ -18,6 +19,10 @@ pub struct TessellateArgs {
     /// Merge edges shorter than this share of the cell's mean edge length.
     #[arg(long, default_value_t = 0.05)]
     pub min_edge_length: f64,
+    /// Atom types that are wall or plate spheres, e.g. `3` or `2,3` (all others are grains;
+    /// statistics cover the grains). Without it the roles are detected and the rule printed.
+    #[arg(long, value_parser = super::parse_walls)]
+    pub walls: Option<super::Walls>,
 }
 
 /// Columns of `summary.csv`, one row per frame.
@@ -54,6 +59,9 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
     if frames.is_empty() {
         bail!("{}: no frames", a.dump.display());
     }
+    let roles = decide_roles(&frames, a.walls.as_ref().map(|w| w.0.as_slice()))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", a.dump.display()))?;
+    println!("{roles}");
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("{}: cannot create", a.out.display()))?;
     let filters = Filters {
@@ -63,7 +71,7 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
     let mut summary = crate::io::Csv::new(&SUMMARY_COLUMNS);
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
     for f in &frames {
-        let line = tessellate_frame(a, f, &filters, &mut summary)?;
+        let line = tessellate_frame(a, f, &roles, &filters, &mut summary)?;
         bar.suspend(|| println!("{line}"));
         bar.inc(1);
     }
@@ -82,6 +90,7 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
 fn tessellate_frame(
     a: &TessellateArgs,
     f: &DumpFrame,
+    roles: &TypeRoles,
     filters: &Filters,
     summary: &mut crate::io::Csv,
 ) -> Result<String> {
@@ -96,9 +105,8 @@ fn tessellate_frame(
     let t = tessellate(&input, filters)
         .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
     let wall = t0.elapsed().as_secs_f64();
-    // fivefold's own dumps mark plate spheres as types 2 and 3: statistics cover grains.
-    let has_plates = f.types.iter().any(|&k| k == 2 || k == 3);
-    let s = summarize(&t, |i| !has_plates || f.types[i] == 1);
+    // Statistics cover the grains of every grain type.
+    let s = summarize(&t, |i| !roles.is_wall(f.types.get(i).copied().unwrap_or(1)));
     let path = a.out.join(format!("cells.{}.csv", f.timestep));
     write_cells_csv(&path, &f.ids, &t)
         .with_context(|| format!("{}: cannot write", path.display()))?;

@@ -3,6 +3,7 @@
 
 pub mod checkpoint;
 pub mod dump;
+pub mod roles;
 pub mod table;
 
 use std::io::Write;

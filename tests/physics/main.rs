@@ -5,4 +5,5 @@ mod conservation;
 mod convergence;
 mod extreme;
 mod impacts;
+mod lammps;
 mod plates;

@@ -1,0 +1,69 @@
+//! `fivefold export lammps SCENE|CHECKPOINT --out DIR`: the case as a LAMMPS run folder.
+
+use anyhow::{Context, Result};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    #[command(subcommand)]
+    pub target: ExportTarget,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub enum ExportTarget {
+    /// A LAMMPS data file, input deck (pair_style granular, fix move plates with the servo,
+    /// the stages), scene copy and README, from a scene or from a checkpoint (a case
+    /// compacted here, sheared there).
+    Lammps {
+        /// Scene file (TOML), `default`, a checkpoint file (`checkpoint.bin`) or a run folder
+        /// holding one.
+        input: String,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+/// Runs `fivefold export`.
+pub fn run(a: &ExportArgs) -> Result<()> {
+    let ExportTarget::Lammps { input, out } = &a.target;
+    let state = load_state(input)?;
+    let export = crate::export::export_lammps(&state)?;
+    for (name, text) in &export.files {
+        let p = out.join(name);
+        crate::io::atomic_write(&p, text.as_bytes())
+            .with_context(|| format!("{}: cannot write", p.display()))?;
+    }
+    println!(
+        "exported step {} of {} ({} grains, {} plate spheres) to {}: mpirun -np N lmp -in in.fivefold",
+        state.world.step,
+        state.scene_file,
+        state.world.n_free,
+        state.world.pos.len() - state.world.n_free,
+        out.display()
+    );
+    for d in &export.departures {
+        println!("  differs from fivefold: {d}");
+    }
+    Ok(())
+}
+
+/// The state of a scene (built fresh), a checkpoint file, or a run folder's checkpoint.
+pub fn load_state(input: &str) -> Result<crate::run::RunState> {
+    use crate::scene::{DEFAULT_SCENE, DEFAULT_SCENE_FILE, Scene};
+    let path = Path::new(input);
+    if input == "default" {
+        let scene = Scene::parse(DEFAULT_SCENE, DEFAULT_SCENE_FILE)?;
+        return Ok(crate::run::start(&scene, DEFAULT_SCENE_FILE, DEFAULT_SCENE)?.0);
+    }
+    if path.is_dir() {
+        return Ok(crate::run::resume_dir(path)?.state);
+    }
+    if path.extension().is_some_and(|e| e == "bin") {
+        return Ok(crate::run::resume(path)?);
+    }
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let scene = Scene::parse(&text, input)?;
+    Ok(crate::run::start(&scene, input, &text)?.0)
+}
