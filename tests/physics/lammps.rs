@@ -30,7 +30,14 @@ struct Metrics {
 
 const R: f64 = 0.005;
 
-fn scene(e: f64, et: f64, mu: f64, grains: &[(DVec3, DVec3, DVec3)], dt: f64, steps: u64) -> String {
+fn scene(
+    e: f64,
+    et: f64,
+    mu: f64,
+    grains: &[(DVec3, DVec3, DVec3)],
+    dt: f64,
+    steps: u64,
+) -> String {
     let mut t = format!(
         "name = \"pair\"\n[material]\ndensity = 2500.0\nyoungs_modulus = 5.0e10\npoisson_ratio = 0.2\n\
          restitution = {e}\ntangential_restitution = {et}\nfriction = {mu}\n[domain]\nsize = [0.2, 0.2, 0.2]\norigin = [-0.1, -0.1, -0.1]\n\
@@ -266,10 +273,23 @@ fn head_on_and_oblique_pairs_agree_with_lammps() {
     // difference is the documented departure, measured here.
     let (s, steps) = pair(0.9, 1.0, 1.0, 0.5);
     let undamped = compare("oblique sticking, ε_t = 1", &lmp, s, DVec3::X, steps, false);
-    assert!(undamped < 5e-3, "undamped sticking impact differs by {undamped:.2e}");
+    assert!(
+        undamped < 5e-3,
+        "undamped sticking impact differs by {undamped:.2e}"
+    );
     let (s, steps) = pair(0.9, 0.9, 1.0, 0.5);
-    let stick = compare("oblique sticking, ε_t = 0.9", &lmp, s, DVec3::X, steps, false);
-    assert!(stick < 0.15, "sticking impact differs by {stick:.2e}, beyond the measured cap departure");
+    let stick = compare(
+        "oblique sticking, ε_t = 0.9",
+        &lmp,
+        s,
+        DVec3::X,
+        steps,
+        false,
+    );
+    assert!(
+        stick < 0.15,
+        "sticking impact differs by {stick:.2e}, beyond the measured cap departure"
+    );
 }
 
 #[test]

@@ -2,6 +2,7 @@
 
 mod cell;
 mod checkpoints;
+mod lammps;
 mod reliability;
 mod scenes;
 mod with_compaction;
