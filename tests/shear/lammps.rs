@@ -97,7 +97,13 @@ fn smoke_shear_in_lammps_matches_fivefold() {
     let t0 = std::time::Instant::now();
     let mut ff = compacted();
     let dir = tempfile::tempdir().unwrap();
-    write_export(&ff, dir.path());
+    // Dumps for the read-back (output only: the trajectory is the same).
+    let mut exported = ff.clone();
+    exported.scene_text = exported.scene_text.replace(
+        "timeseries_every = 50",
+        "timeseries_every = 50\ndump_every = 4000",
+    );
+    write_export(&exported, dir.path());
     // LAMMPS on 2 ranks beside fivefold's own shear of the same state.
     let lmp_dir = dir.path().to_path_buf();
     let lammps = std::thread::spawn(move || run_lammps(&lmp_dir, 2));
@@ -136,6 +142,38 @@ fn smoke_shear_in_lammps_matches_fivefold() {
     assert!(
         (mf - ml).abs() <= mfe + mle + 0.03 * mf,
         "μ_eff differs: {mf} vs {ml}"
+    );
+    // The run folder reads back: its dumps (roles detected, material from scene.toml) and
+    // its time series with stage and strain.
+    let inputs =
+        fivefold::analysis::inputs::load_inputs(&[dir.path().to_path_buf()], None).unwrap();
+    assert!(
+        inputs.snapshots.len() >= 8,
+        "{} dumps",
+        inputs.snapshots.len()
+    );
+    assert_eq!(inputs.roles[0].1.walls, [2, 3]);
+    assert!(inputs.roles[0].2.contains("scene.toml"));
+    assert_eq!(inputs.snapshots[0].material.youngs_modulus, 1e7);
+    assert!(
+        inputs
+            .snapshots
+            .iter()
+            .all(|s| s.n_free == 1100 && s.plates.len() == 2)
+    );
+    assert!(
+        inputs
+            .series
+            .iter()
+            .any(|r| r.stage == StageKind::Shear && r.strain > 4.5)
+    );
+    let t1 = std::time::Instant::now();
+    let out = dir.path().join("analysis");
+    fivefold::cmd::analyze::run(&[dir.path().to_path_buf()], &out, None).unwrap();
+    assert!(out.join("report.md").exists());
+    println!(
+        "analysis of the LAMMPS run folder: {:.0} s",
+        t1.elapsed().as_secs_f64()
     );
 }
 
