@@ -284,7 +284,12 @@ fn scene_outputs(state: &RunState) -> Outputs {
 /// The stages from where the state stands.
 fn stages(state: &RunState, plates: bool, t: &mut String) {
     let w = &state.world;
-    for (k, stage) in state.stages.iter().enumerate().skip(state.stage) {
+    let start = if state.finished {
+        state.stages.len()
+    } else {
+        state.stage
+    };
+    for (k, stage) in state.stages.iter().enumerate().skip(start) {
         let first = k == state.stage;
         let done = if first { state.stage_step } else { 0 };
         match *stage {
@@ -408,4 +413,67 @@ pub fn readme(state: &RunState, departures: &[String]) -> String {
         let _ = writeln!(t, "- {d}");
     }
     t
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::export::export_lammps;
+    use crate::scene::Scene;
+
+    const SMOKE: &str = include_str!("../../configs/smoke.toml");
+
+    fn export(text: &str) -> Result<super::super::LammpsExport, String> {
+        let scene = Scene::parse(text, "s.toml").map_err(|e| e.to_string())?;
+        let state = crate::run::start(&scene, "s.toml", text).unwrap().0;
+        export_lammps(&state).map_err(|e| e.to_string())
+    }
+
+    fn file<'a>(e: &'a super::super::LammpsExport, name: &str) -> &'a str {
+        &e.files.iter().find(|f| f.0 == name).unwrap().1
+    }
+
+    #[test]
+    fn smoke_deck_has_the_law_the_servo_the_stages_and_the_series_columns() {
+        let e = export(SMOKE).unwrap();
+        let deck = file(&e, "in.fivefold");
+        let title = format!("title \"{}\"", crate::observe::series_header().join(","));
+        assert!(deck.contains(&title), "fix print columns");
+        assert!(
+            deck.contains("pair_coeff * * hertz/material 10000000.0 0.9 0.15 tangential mindlin")
+        );
+        assert!(deck.contains("damping coeff_restitution limit_damping"));
+        assert!(deck.contains("fix movetop top move variable NULL NULL NULL v_tvx v_tvy v_tvz"));
+        assert!(deck.contains("variable P equal 5000.0"));
+        assert!(deck.contains("fix approach all halt 1 v_pw >= 2500.0"));
+        // Compaction first, then shear at the scene's speed to its strain.
+        let c = deck.find("stage 0: compaction").unwrap();
+        let s = deck
+            .find("stage 1: shear at v = 0.5 m/s to γ = 5.0")
+            .unwrap();
+        assert!(c < s);
+        let data = file(&e, "data.fivefold");
+        assert!(data.contains("1408 atoms\n3 atom types"));
+        assert_eq!(
+            data.lines()
+                .filter(|l| l.split_whitespace().nth(1) == Some("3"))
+                .count(),
+            154
+        );
+        assert_eq!(file(&e, "scene.toml"), SMOKE);
+        assert!(file(&e, "README.md").contains("mpirun -np N lmp -in in.fivefold"));
+        assert!(e.departures.iter().any(|d| d.starts_with("Coulomb cap")));
+    }
+
+    #[test]
+    fn what_the_deck_cannot_carry_is_refused_by_name() {
+        let (head, tail) = SMOKE.split_once("[shear]").unwrap();
+        let output = &tail[tail.find("[output]").unwrap()..];
+        let flat = format!("{head}[time]\nduration = 0.01\n{output}")
+            .replace("kind = \"rough\"", "kind = \"flat\"");
+        let err = export(&flat).unwrap_err();
+        assert!(err.contains("flat plane walls"), "{err}");
+        let with = SMOKE.replace("strain = 5.0", "strain = 5.0\nstart = \"with_compaction\"");
+        let err = export(&with).unwrap_err();
+        assert!(err.contains("with_compaction"), "{err}");
+    }
 }

@@ -243,7 +243,8 @@ fn a_foreign_lammps_dump_with_two_flowing_types_and_a_wall_type() {
     assert!(line.contains("grains 1,2 (1100 spheres"), "{line}");
     assert_eq!(roles.species.len(), 2, "two species by radius: {line}");
     // Analysis and tessellation cover both flowing species.
-    let inputs = fivefold::analysis::inputs::load_inputs(&[dump.clone()], None).unwrap();
+    let inputs =
+        fivefold::analysis::inputs::load_inputs(std::slice::from_ref(&dump), None).unwrap();
     assert_eq!(inputs.snapshots[0].n_free, 1100);
     assert_eq!(inputs.snapshots[0].plates.len(), 2);
     let out = dir.path().join("tess");
