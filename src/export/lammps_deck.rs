@@ -27,7 +27,7 @@ pub fn departures(state: &RunState) -> Vec<String> {
     ];
     if state.world.springs.iter().any(|s| s.length_squared() > 0.0) {
         d.push(
-            "Tangential springs of the contacts open at the export are not carried: a data file \
+            "Tangential springs of the contacts touching at the export are not carried: a data file \
              holds no pair history, so they restart from zero (a short transient)."
                 .into(),
         );

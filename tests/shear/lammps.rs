@@ -103,7 +103,21 @@ fn smoke_shear_in_lammps_matches_fivefold() {
         "timeseries_every = 50",
         "timeseries_every = 50\ndump_every = 4000",
     );
-    write_export(&exported, dir.path());
+    // Compacted here, sheared there: through a checkpoint file and the command.
+    let cp = tempfile::tempdir().unwrap();
+    let scene = Scene::parse(&exported.scene_text, "smoke.toml").unwrap();
+    run::write_checkpoint(
+        &exported,
+        &run::OutputPlan::from_scene(&scene, cp.path().into()),
+    )
+    .unwrap();
+    fivefold::cmd::export::run(&fivefold::cmd::export::ExportArgs {
+        target: fivefold::cmd::export::ExportTarget::Lammps {
+            input: run::checkpoint_path(cp.path()).display().to_string(),
+            out: dir.path().to_path_buf(),
+        },
+    })
+    .unwrap();
     // LAMMPS on 2 ranks beside fivefold's own shear of the same state.
     let lmp_dir = dir.path().to_path_buf();
     let lammps = std::thread::spawn(move || run_lammps(&lmp_dir, 2));
@@ -261,5 +275,43 @@ fn a_foreign_lammps_dump_with_two_flowing_types_and_a_wall_type() {
     assert_eq!(
         row[1], "1100",
         "grains counted by the tessellation: {summary}"
+    );
+}
+
+#[test]
+fn compaction_in_lammps_ends_where_fivefold_ends() {
+    if !tools() {
+        return;
+    }
+    // The loose smoke scene, with a token shear so that the run stops soon after compaction.
+    let text = SMOKE.replace("strain = 5.0", "strain = 0.01");
+    let scene = Scene::parse(&text, "smoke.toml").unwrap();
+    let loose = run::start(&scene, "smoke.toml", &text).unwrap().0;
+    let dir = tempfile::tempdir().unwrap();
+    write_export(&loose, dir.path());
+    run_lammps(dir.path(), 2);
+    let log = std::fs::read_to_string(dir.path().join("log.lammps")).unwrap();
+    let at = log
+        .lines()
+        .find_map(|l| l.strip_prefix("fivefold export: compacted at step "))
+        .and_then(|l| l.split(',').next())
+        .and_then(|n| n.trim().parse::<u64>().ok())
+        .expect("the LAMMPS log names the compaction step");
+    let mut ff = loose;
+    while ff.stage_kind() == StageKind::Compaction {
+        assert!(ff.advance().unwrap());
+    }
+    let window = match ff.stages[0] {
+        fivefold::scene::Stage::Compaction { window_steps, .. } => window_steps,
+        _ => unreachable!("the smoke scene compacts first"),
+    };
+    println!(
+        "compaction ends at step {} in fivefold, {at} in LAMMPS (windows of {window})",
+        ff.world.step
+    );
+    assert!(
+        ff.world.step.abs_diff(at) <= 2 * window,
+        "compaction ends at {} in fivefold, {at} in LAMMPS",
+        ff.world.step
     );
 }
