@@ -394,14 +394,16 @@ pub fn readme(state: &RunState, departures: &[String]) -> String {
         t,
         "# LAMMPS run of `{}` exported by fivefold\n\n\
          State at step {} (t = {:e} s): {} grains, {} plate spheres, box z {lo:.4} … {hi:.4} m (shrink-wrapped).\n\n\
-         ## Run\n\n```sh\nmpirun -np N lmp -in in.fivefold      # N ranks; LAMMPS ≥ 2Aug2023 with GRANULAR\n```\n\n\
+         ## Run\n\n```sh\nmpirun -np N lmp -in in.fivefold      # N ranks; LAMMPS with GRANULAR (tested: 22 Jul 2025)\n```\n\n\
+         Ranks: the cost per step goes as grains / ranks; keep at least about 10,000 grains per rank.\n\
+         The run stops with status 1 when compaction stalls (the log says so).\n\n\
          Files: `data.fivefold` (atoms: id type diameter density x y z; velocities with spins),\n\
          `in.fivefold` (the deck), `scene.toml` (the scene; analysis takes its material from it).\n\
          Types: 1 grains, 2 bottom plate, 3 top plate (glued spheres, moved by `fix move`).\n\n\
          ## Bring the results back\n\n\
          The run writes into this folder: `timeseries.csv` (the columns of fivefold's time series,\n\
          with stage and strain), `dump.<step>.txt` dumps, `restart.*.lmp`, `final.restart`, `final.data`.\n\n\
-         ```sh\nfivefold analyze .   --out analysis\nfivefold tessellate dump.0000010000.txt --out tess\nfivefold render .    --out frames\n```\n\n\
+         ```sh\nfivefold analyze .   --out analysis\nfivefold tessellate dump.<step>.txt --out tess\nfivefold render .    --out frames\n```\n\n\
          ## Where LAMMPS differs from fivefold\n",
         state.scene_file,
         state.world.step,
