@@ -8,6 +8,7 @@ pub mod cmd;
 pub mod cputime;
 pub mod dem;
 pub mod energy;
+pub mod export;
 pub mod io;
 pub mod observe;
 pub mod record;

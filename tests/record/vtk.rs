@@ -330,6 +330,7 @@ fn tessellate_vtk_writes_the_cells_as_polygons_with_their_values() {
         min_face_area: 0.01,
         min_edge_length: 0.05,
         vtk: true,
+        walls: None,
     })
     .unwrap();
     let (files, pvd) = read_back(&[&out.join("cells.pvd")]);

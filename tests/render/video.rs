@@ -73,6 +73,7 @@ fn render_video_has_one_frame_per_png_at_their_size() {
         no_walls: false,
         quiet: true,
         video: Some(video.clone()),
+        walls: None,
         fps: 5.0,
     };
     run(&args).unwrap();

@@ -142,7 +142,8 @@ fn smoke_cell_compacts_and_shears_at_constant_pressure() {
         "{bal:?}"
     );
     // The analysis of the run folder takes claim 4b from the measurement.
-    let inputs = fivefold::analysis::inputs::load_inputs(&[dir.path().to_path_buf()]).unwrap();
+    let inputs =
+        fivefold::analysis::inputs::load_inputs(&[dir.path().to_path_buf()], None).unwrap();
     let out = dir.path().join("analysis");
     let opts = fivefold::analysis::AnalysisOptions {
         figures: false,

@@ -2,6 +2,7 @@
 
 mod cell;
 mod checkpoints;
+mod lammps;
 mod packings;
 mod reliability;
 mod scenes;
