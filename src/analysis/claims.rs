@@ -378,6 +378,11 @@ pub fn wfn_dissipative(
             "the WFN's dissipation share does not exceed its shear-stress share".into(),
         )
     };
+    claim_4b(verdict, measured, why)
+}
+
+/// Claim 4b with its verdict, whichever way the dissipation was obtained.
+pub fn claim_4b(verdict: Verdict, measured: String, why: String) -> Claim {
     Claim {
         id: "4b",
         statement: "the weak force network consists of dissipative inclusions (more dissipation than shear resistance)",

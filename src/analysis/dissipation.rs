@@ -122,13 +122,7 @@ pub fn claim(weak_count_share: f64, weak_shear_share: f64, m: &Measured, estimat
             "the interval of the WFN's dissipation share covers its shear-stress share".to_string(),
         )
     };
-    Claim {
-        id: "4b",
-        statement: "the weak force network consists of dissipative inclusions (more dissipation than shear resistance)",
-        verdict,
-        measured,
-        why,
-    }
+    super::claims::claim_4b(verdict, measured, why)
 }
 
 /// `energy_balance.csv` (one row per energy row: the balance from the stretch's start) and,

@@ -6,10 +6,24 @@
 
 use super::{Body, World};
 use crate::dem::contact::{contact_arm, contact_dissipation};
-use crate::dem::ledger::{PairTally, plate_step_work};
+use crate::dem::ledger::{LedgerPair, PairTally, plate_step_work};
 use crate::dem::neighbor::NO_SHIFT;
 use glam::DVec3;
 use rayon::prelude::*;
+
+/// What the recorded contact `rec` dissipated, at normal `n` and relative velocity `v_rel`.
+#[inline(always)]
+fn priced(rec: &LedgerPair, n: DVec3, v_rel: DVec3, dt: f64) -> (f64, f64) {
+    contact_dissipation(
+        rec.normal,
+        rec.elastic,
+        rec.tangential,
+        rec.spring_stored,
+        n,
+        v_rel,
+        dt,
+    )
+}
 
 /// Pairs per work unit of the pass (fixed: sums must not depend on the threads).
 const PASS_CHUNK: usize = 4096;
@@ -60,15 +74,7 @@ impl World {
                     );
                     let v_rel =
                         velocity(i) - velocity(j) + (ai * omega[i] + aj * omega[j]).cross(n);
-                    let (dn, dtan) = contact_dissipation(
-                        rec.normal,
-                        rec.elastic,
-                        rec.tangential,
-                        rec.spring_stored,
-                        n,
-                        v_rel,
-                        dt,
-                    );
+                    let (dn, dtan) = priced(rec, n, v_rel, dt);
                     t.add(rec, dn, dtan);
                 }
                 t
@@ -117,15 +123,7 @@ impl World {
                         }
                         let arm = contact_arm(self.radius[i], overlap);
                         let v_rel = self.vel[i] + arm * self.omega[i].cross(n);
-                        let (dn, dtan) = contact_dissipation(
-                            rec.normal,
-                            rec.elastic,
-                            rec.tangential,
-                            rec.spring_stored,
-                            n,
-                            v_rel,
-                            dt,
-                        );
+                        let (dn, dtan) = priced(rec, n, v_rel, dt);
                         lost += dn + dtan;
                         stiffening += rec.stiffening;
                     }
