@@ -37,8 +37,10 @@ pub fn compacted_default() -> Result<RunState> {
 /// `dir` as a run folder (checkpoint and time series). Returns the state.
 pub fn write_compacted(scene_text: &str, file: &str, dir: &Path) -> Result<RunState> {
     let scene = Scene::parse(scene_text, file)?;
-    let steps = compaction_steps(run::start(&scene, file, scene_text)?.0)?;
     let (mut state, _) = run::start(&scene, file, scene_text)?;
+    if state.active_stage() != Some(StageKind::Compaction) {
+        bail!("{file}: the scene does not start with a compaction");
+    }
     let plan = OutputPlan {
         dump_every: 0,
         vtk_every: 0,
@@ -53,17 +55,6 @@ pub fn write_compacted(scene_text: &str, file: &str, dir: &Path) -> Result<RunSt
             std::fs::remove_file(&p).with_context(|| format!("{}: cannot replace", p.display()))?;
         }
     }
-    run::drive(&mut state, &plan, Some(steps))?;
+    run::compact_only(&mut state, &plan, &mut ())?;
     Ok(state)
-}
-
-/// Steps of `state`'s compaction (stepping it to the end of compaction).
-fn compaction_steps(mut state: RunState) -> Result<u64> {
-    if state.active_stage() != Some(StageKind::Compaction) {
-        bail!("the scene does not start with a compaction");
-    }
-    while state.active_stage() == Some(StageKind::Compaction) {
-        state.advance()?;
-    }
-    Ok(state.world.step)
 }

@@ -93,7 +93,8 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
                 );
                 let mut progress = super::progress::Progress::new(true);
                 let steps = run::compact_only(&mut state, &plan, &mut progress)?;
-                // The halted state, so that a later call can reuse it.
+                // Never sheared: the packing ends here, and a later call reuses it.
+                state.halt();
                 run::write_checkpoint(&state, &plan)?;
                 (state, steps)
             }

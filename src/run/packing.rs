@@ -34,8 +34,9 @@ impl RunObserver for UntilCompacted<'_> {
     }
 }
 
-/// Steps `state` through its compaction stage and halts it where compaction ends, writing
-/// what `plan` asks for (and a checkpoint of the packing). Returns the compaction's steps.
+/// Steps `state` through its compaction stage and stops where compaction ends (the state has
+/// just entered its next stage), writing what `plan` asks for and a checkpoint of that state.
+/// Returns the compaction's steps.
 pub fn compact_only(
     state: &mut RunState,
     plan: &OutputPlan,
@@ -49,6 +50,5 @@ pub fn compact_only(
         Err(RunError::Interrupted { .. }) if until.compacted => {}
         other => other?,
     }
-    state.halt();
     Ok(state.compaction_steps.unwrap_or(state.world.step))
 }

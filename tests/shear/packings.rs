@@ -25,7 +25,8 @@ fn packing(mu: f64) -> StaticPacking {
         ..OutputPlan::from_scene(&scene, dir.path().to_path_buf())
     };
     let steps = run::compact_only(&mut state, &plan, &mut ()).unwrap();
-    assert!(state.finished && state.compaction_steps == Some(steps));
+    assert_eq!(state.compaction_steps, Some(steps));
+    assert_ne!(state.stage_kind(), run::StageKind::Compaction);
     anchors::measure(&state.snapshot(), mu, steps, &AnalysisOptions::default()).unwrap()
 }
 
