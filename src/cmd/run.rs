@@ -116,27 +116,27 @@ pub fn run(a: RunArgs) -> Result<()> {
     progress::install_interrupt_handler();
     let t0 = std::time::Instant::now();
     #[cfg(feature = "render")]
-    let frames_every = a.frames_every.filter(|&n| n > 0);
-    #[cfg(not(feature = "render"))]
-    let frames_every: Option<u64> = None;
-    let result = match frames_every {
-        #[cfg(feature = "render")]
-        Some(every) => drive_with_frames(
-            &mut state,
-            &plan,
-            a.steps,
-            every,
-            &dir.join("frames"),
-            !a.quiet,
-        ),
-        _ => {
-            #[cfg(feature = "rerun")]
-            let r = drive_recorded(&mut state, &plan, &a, scene.output.timeseries_every)?;
-            #[cfg(not(feature = "rerun"))]
-            let r = run::drive_observed(&mut state, &plan, a.steps, &mut Progress::new(!a.quiet));
-            r
-        }
+    let mut frames = match a.frames_every.filter(|&n| n > 0) {
+        Some(every) => Some(Frames::open(every, &dir.join("frames"), &state)?),
+        None => None,
     };
+    #[cfg(not(feature = "render"))]
+    let mut frames = ();
+    #[cfg(feature = "rerun")]
+    let result = drive_recorded(
+        &mut state,
+        &plan,
+        &a,
+        scene.output.timeseries_every,
+        &mut frames,
+    )?;
+    #[cfg(not(feature = "rerun"))]
+    let result = run::drive_observed(
+        &mut state,
+        &plan,
+        a.steps,
+        &mut (Progress::new(!a.quiet), &mut frames),
+    );
     let wall = t0.elapsed().as_secs_f64();
     if let Err(e) = &result {
         if matches!(e, run::RunError::Interrupted { .. }) {
@@ -275,6 +275,7 @@ fn drive_recorded(
     plan: &OutputPlan,
     a: &RunArgs,
     series_every: u64,
+    frames: &mut impl run::RunObserver,
 ) -> Result<Result<(), run::RunError>> {
     use crate::record::{Coloring, RecordOptions, Recorder, live};
     let live_opts = live_options(
@@ -287,7 +288,7 @@ fn drive_recorded(
             state,
             plan,
             a.steps,
-            &mut Progress::new(!a.quiet),
+            &mut (Progress::new(!a.quiet), frames),
         ));
     }
     let name = a.rerun_color.as_deref().unwrap_or("spin");
@@ -325,7 +326,7 @@ fn drive_recorded(
                     state,
                     plan,
                     a.steps,
-                    &mut Progress::new(!a.quiet),
+                    &mut (Progress::new(!a.quiet), frames),
                 ));
             }
         },
@@ -354,7 +355,12 @@ fn drive_recorded(
             failed = log(&mut rec, st, false).err();
         }
     });
-    let result = run::drive_observed(state, plan, a.steps, &mut (record, Progress::new(!a.quiet)));
+    let result = run::drive_observed(
+        state,
+        plan,
+        a.steps,
+        &mut ((record, Progress::new(!a.quiet)), frames),
+    );
     if failed.is_none() {
         failed = log(&mut rec, state, true).err();
     }
@@ -394,45 +400,64 @@ pub fn frame_view_options() -> crate::render::view::ViewOptions {
     }
 }
 
-/// `run::drive` in chunks of `every` steps with an LFFS picture after each (and a progress bar
-/// per chunk when `shown`).
+/// The PNG pictures of `--frames-every`: one at the start, every `every` steps and at the end
+/// (LFFS with the strong network). Without a renderer it says so once and draws nothing.
 #[cfg(feature = "render")]
-fn drive_with_frames(
-    state: &mut RunState,
-    plan: &OutputPlan,
-    max_steps: Option<u64>,
+struct Frames {
+    renderer: Option<crate::render::Renderer>,
     every: u64,
-    frames: &std::path::Path,
-    shown: bool,
-) -> Result<(), run::RunError> {
-    let io = |e: std::io::Error| run::RunError::Io {
-        path: frames.display().to_string(),
-        source: e,
-    };
-    std::fs::create_dir_all(frames).map_err(io)?;
-    let mut renderer = match crate::render::Renderer::new_headless() {
-        Ok(r) => Some(r),
-        Err(e) => {
-            eprintln!("no PNG frames: {e}");
-            None
+    dir: PathBuf,
+    opts: crate::render::view::ViewOptions,
+    last: Option<u64>,
+}
+
+#[cfg(feature = "render")]
+impl Frames {
+    fn open(every: u64, dir: &std::path::Path, state: &RunState) -> Result<Frames> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create", dir.display()))?;
+        let renderer = match crate::render::Renderer::new_headless() {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!("no PNG frames: {e}");
+                None
+            }
+        };
+        let mut f = Frames {
+            renderer,
+            every,
+            dir: dir.to_path_buf(),
+            opts: frame_view_options(),
+            last: None,
+        };
+        f.draw(state);
+        Ok(f)
+    }
+
+    fn draw(&mut self, state: &RunState) {
+        let step = state.world.step;
+        if self.last == Some(step) {
+            return;
         }
-    };
-    let opts = frame_view_options();
-    let mut done = 0u64;
-    loop {
-        if let Some(r) = renderer.as_mut() {
+        self.last = Some(step);
+        if let Some(r) = self.renderer.as_mut() {
+            let path = self.dir.join(format!("frame_{step:010}.png"));
             let s = state.snapshot();
-            let path = frames.join(format!("frame_{:010}.png", s.step));
-            if let Err(e) = super::render::write_frame(r, &s, &opts, (1280, 720), &path) {
-                eprintln!("frame at step {}: {e:#}", s.step);
+            if let Err(e) = super::render::write_frame(r, &s, &self.opts, (1280, 720), &path) {
+                eprintln!("frame at step {step}: {e:#}");
             }
         }
-        if state.finished || max_steps.is_some_and(|m| done >= m) {
-            break;
-        }
-        let chunk = max_steps.map_or(every, |m| every.min(m - done));
-        run::drive_observed(state, plan, Some(chunk), &mut Progress::new(shown))?;
-        done += chunk;
     }
-    Ok(())
+}
+
+#[cfg(feature = "render")]
+impl run::RunObserver for Frames {
+    fn stepped(&mut self, state: &RunState) {
+        if state.world.step.is_multiple_of(self.every) {
+            self.draw(state);
+        }
+    }
+    fn finished(&mut self, state: &RunState) {
+        self.draw(state);
+    }
 }

@@ -91,6 +91,60 @@ pub trait RunObserver {
 
 impl RunObserver for () {}
 
+/// An observer lent for one run.
+impl<T: RunObserver + ?Sized> RunObserver for &mut T {
+    fn stage_started(&mut self, state: &RunState) {
+        (**self).stage_started(state);
+    }
+    fn row_added(&mut self, row: &SeriesRow) {
+        (**self).row_added(row);
+    }
+    fn stepped(&mut self, state: &RunState) {
+        (**self).stepped(state);
+    }
+    fn stop_requested(&mut self) -> bool {
+        (**self).stop_requested()
+    }
+    fn stopping(&mut self, why: Stopping) {
+        (**self).stopping(why);
+    }
+    fn finished(&mut self, state: &RunState) {
+        (**self).finished(state);
+    }
+}
+
+/// An observer that may be absent.
+impl<T: RunObserver> RunObserver for Option<T> {
+    fn stage_started(&mut self, state: &RunState) {
+        if let Some(o) = self {
+            o.stage_started(state);
+        }
+    }
+    fn row_added(&mut self, row: &SeriesRow) {
+        if let Some(o) = self {
+            o.row_added(row);
+        }
+    }
+    fn stepped(&mut self, state: &RunState) {
+        if let Some(o) = self {
+            o.stepped(state);
+        }
+    }
+    fn stop_requested(&mut self) -> bool {
+        self.as_mut().is_some_and(|o| o.stop_requested())
+    }
+    fn stopping(&mut self, why: Stopping) {
+        if let Some(o) = self {
+            o.stopping(why);
+        }
+    }
+    fn finished(&mut self, state: &RunState) {
+        if let Some(o) = self {
+            o.finished(state);
+        }
+    }
+}
+
 /// Two observers, told in order.
 impl<A: RunObserver, B: RunObserver> RunObserver for (A, B) {
     fn stage_started(&mut self, state: &RunState) {

@@ -159,3 +159,45 @@ fn the_strong_network_shows_in_a_default_frame() {
         "network pixels: {shrunk:.4} of the default frame, {full:.4} at full size"
     );
 }
+
+/// `run --frames-every` beside `--rerun`: both the pictures and the recording are written.
+#[test]
+fn frames_and_a_rerun_recording_come_from_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let rrd = dir.path().join("run.rrd");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_fivefold"))
+        .args([
+            "run",
+            "configs/smoke.toml",
+            "--steps",
+            "2000",
+            "--frames-every",
+            "1000",
+            "--quiet",
+        ])
+        .arg("--rerun")
+        .arg(&rrd)
+        .arg("--out")
+        .arg(dir.path().join("run"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut frames: Vec<String> = std::fs::read_dir(dir.path().join("run/frames"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    frames.sort();
+    assert_eq!(
+        frames,
+        [
+            "frame_0000000000.png",
+            "frame_0000001000.png",
+            "frame_0000002000.png"
+        ]
+    );
+    assert!(std::fs::metadata(&rrd).unwrap().len() > 1000);
+}
