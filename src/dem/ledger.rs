@@ -87,6 +87,10 @@ impl EnergyLedger {
 /// What the pair loop records of one contact for the ledger's pass.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub(crate) struct LedgerPair {
+    /// Unit normal i → j and the contact arms of i and j, m (zero: no contact).
+    pub n: DVec3,
+    pub arm_i: f64,
+    pub arm_j: f64,
     /// Tangential force on i, N.
     pub tangential: DVec3,
     /// Normal force F_n and its Hertz part k_n δ^{3/2}, N.

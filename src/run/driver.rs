@@ -191,6 +191,12 @@ fn good_every(check_interval: u64) -> u64 {
     c * 1000u64.div_ceil(c)
 }
 
+/// Writes the energy series, when there is one. It goes to disk with each checkpoint: a run
+/// resumed from that checkpoint starts a new ledger there, so nothing after it is needed.
+fn flush(energy: &mut Option<EnergyLog>) -> Result<(), RunError> {
+    energy.as_mut().map_or(Ok(()), EnergyLog::flush)
+}
+
 /// Runs to the end (or `max_steps` more steps), writing what `plan` asks for.
 pub fn drive(
     state: &mut RunState,
@@ -247,6 +253,7 @@ pub fn drive_observed(
         }
         if observer.stop_requested() {
             observer.stopping(Stopping::Interrupted);
+            flush(&mut energy)?;
             write_checkpoint(state, plan)?;
             return Err(RunError::Interrupted {
                 step: state.world.step,
@@ -256,6 +263,7 @@ pub fn drive_observed(
             Ok(g) => g,
             Err(RunError::BlowUp(err)) => {
                 observer.stopping(Stopping::Fault);
+                flush(&mut energy)?;
                 // The last copy that passed the checks becomes the checkpoint (with its series).
                 let checkpoint_step = match last_good.as_deref() {
                     Some(good) => {
@@ -303,11 +311,15 @@ pub fn drive_observed(
             let snap = snap.get_or_insert_with(|| state.snapshot());
             checkpoint::save(&path, snap).map_err(io_err(&path))?;
         }
+        if let Some(log) = energy.as_mut() {
+            log.step(state, !going)?;
+        }
         if (plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every))
             || plan
                 .checkpoint_wall
                 .is_some_and(|w| last_written.elapsed() >= w)
         {
+            flush(&mut energy)?;
             write_checkpoint(state, plan)?;
             last_written = Instant::now();
             unsaved = false;
@@ -315,15 +327,13 @@ pub fn drive_observed(
         if step.is_multiple_of(keep_every) {
             last_good = Some(Box::new(state.clone()));
         }
-        if let Some(log) = energy.as_mut() {
-            log.step(state, !going)?;
-        }
         observer.stepped(state);
         if !going {
             break;
         }
     }
     observer.finished(state);
+    flush(&mut energy)?;
     // Written already: writing again would make checkpoint.prev.bin the same state.
     if unsaved {
         write_checkpoint(state, plan)?;

@@ -1,5 +1,6 @@
 //! The run's energy series: when the output plan asks for it, the driver turns the world's
-//! energy ledger on and keeps `energy.csv` (rewritten atomically at each row). A run driven on
+//! energy ledger on and keeps `energy.csv`, rewritten atomically with each checkpoint and at
+//! the end (a run resumed from a checkpoint starts a new ledger there). A run driven on
 //! in slices keeps its ledger; a resumed run (whose checkpoint holds no ledger) keeps the rows
 //! already written up to its step and starts a new ledger there.
 
@@ -11,6 +12,8 @@ pub(super) struct EnergyLog {
     path: PathBuf,
     every: u64,
     rows: Vec<EnergyRow>,
+    /// Rows not yet on disk.
+    unsaved: bool,
 }
 
 impl EnergyLog {
@@ -37,31 +40,47 @@ impl EnergyLog {
         if state.world.energy_ledger().is_none() {
             state.world.start_energy_ledger();
         }
-        let mut log = EnergyLog { path, every, rows };
-        log.record(state)?;
+        let mut log = EnergyLog {
+            path,
+            every,
+            rows,
+            unsaved: false,
+        };
+        log.record(state);
+        log.flush()?;
         Ok(Some(log))
     }
 
-    /// Adds the row of the state now when its step is due (or `force`), and writes the file.
+    /// Adds the row of the state now when its step is due (or `force`).
     pub fn step(&mut self, state: &RunState, force: bool) -> Result<(), RunError> {
         let step = state.world.step;
         let written = self.rows.last().is_some_and(|r| r.step == step);
         if (force || step.is_multiple_of(self.every)) && !written {
-            self.record(state)?;
+            self.record(state);
         }
         Ok(())
     }
 
-    fn record(&mut self, state: &RunState) -> Result<(), RunError> {
+    /// Writes `energy.csv` when rows were added since the last write.
+    pub fn flush(&mut self) -> Result<(), RunError> {
+        if !self.unsaved {
+            return Ok(());
+        }
+        energy_csv(&self.rows)
+            .write(&self.path)
+            .map_err(io_err(&self.path))?;
+        self.unsaved = false;
+        Ok(())
+    }
+
+    fn record(&mut self, state: &RunState) {
         if let Some(row) = EnergyRow::of(&state.world, state.stage_kind(), state.strain()) {
             // A resume at a written step replaces that row with the new ledger's start.
             if self.rows.last().is_some_and(|r| r.step == row.step) {
                 self.rows.pop();
             }
             self.rows.push(row);
+            self.unsaved = true;
         }
-        energy_csv(&self.rows)
-            .write(&self.path)
-            .map_err(io_err(&self.path))
     }
 }

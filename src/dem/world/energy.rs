@@ -5,9 +5,8 @@
 //! the thread count.
 
 use super::{Body, World};
-use crate::dem::contact::{contact_arm, contact_dissipation};
+use crate::dem::contact::contact_dissipation;
 use crate::dem::ledger::{LedgerPair, PairTally, plate_step_work};
-use crate::dem::neighbor::NO_SHIFT;
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -39,13 +38,11 @@ impl World {
             .zip(&self.plates)
             .map(|(a, p)| 0.5 * (*a + p.velocity))
             .collect();
-        let (pos, vel, omega, radius, body) =
-            (&self.pos, &self.vel, &self.omega, &self.radius, &self.body);
+        let (vel, omega, body) = (&self.vel, &self.omega, &self.body);
         let velocity = |i: usize| match body[i] {
             Body::Free => vel[i],
             Body::Plate(k) => synced[k as usize],
         };
-        let shifts = &self.nlist.shifts;
         let pairs = &self.nlist.pairs;
         let touch = &self.ws.pair_touch;
         let recs = &self.ws.ledger_pairs;
@@ -61,19 +58,9 @@ impl World {
                     }
                     let p = pairs[k];
                     let (i, j) = (p.i as usize, p.j as usize);
-                    let mut d = pos[j] - pos[i];
-                    if p.image != NO_SHIFT {
-                        d += shifts[p.image as usize];
-                    }
-                    let dist = d.length();
-                    let n = d * (1.0 / dist);
-                    let overlap = radius[i] + radius[j] - dist;
-                    let (ai, aj) = (
-                        contact_arm(radius[i], overlap),
-                        contact_arm(radius[j], overlap),
-                    );
-                    let v_rel =
-                        velocity(i) - velocity(j) + (ai * omega[i] + aj * omega[j]).cross(n);
+                    let n = rec.n;
+                    let v_rel = velocity(i) - velocity(j)
+                        + (rec.arm_i * omega[i] + rec.arm_j * omega[j]).cross(n);
                     let (dn, dtan) = priced(rec, n, v_rel, dt);
                     t.add(rec, dn, dtan);
                 }
@@ -116,13 +103,10 @@ impl World {
                 let (mut lost, mut stiffening) = (0.0, 0.0);
                 for (q, recs) in chunk.chunks(np).enumerate() {
                     let i = c * PASS_CHUNK + q;
-                    for (rec, plane) in recs.iter().zip(&self.planes) {
-                        let (overlap, n) = plane.overlap(self.pos[i], self.radius[i]);
-                        if overlap <= 0.0 {
-                            continue;
-                        }
-                        let arm = contact_arm(self.radius[i], overlap);
-                        let v_rel = self.vel[i] + arm * self.omega[i].cross(n);
+                    // A record of no contact is all zeros and prices to zero.
+                    for rec in recs {
+                        let n = rec.n;
+                        let v_rel = self.vel[i] + rec.arm_i * self.omega[i].cross(n);
                         let (dn, dtan) = priced(rec, n, v_rel, dt);
                         lost += dn + dtan;
                         stiffening += rec.stiffening;

@@ -269,7 +269,11 @@ impl World {
                 if let Some(r) = rec.as_deref_mut() {
                     let springs = old.zip(spr.as_deref().map(|s| s[w]));
                     let rate = v_rel.dot(nrm);
-                    r[w] = ledger_record(&p, overlap, rate, dt, &c, springs, f64::INFINITY);
+                    r[w] = LedgerPair {
+                        n: nrm,
+                        arm_i: arm,
+                        ..ledger_record(&p, overlap, rate, dt, &c, springs, f64::INFINITY)
+                    };
                 }
             }
         };
@@ -456,7 +460,12 @@ impl PairContext<'_> {
             let c = contact_force(&p, n, overlap, v_rel, spring.as_deref_mut(), self.dt);
             let springs = old.zip(spring.as_deref().copied());
             let rate = v_rel.dot(n);
-            *rec = ledger_record(&p, overlap, rate, self.dt, &c, springs, threshold);
+            *rec = LedgerPair {
+                n,
+                arm_i: ai,
+                arm_j: aj,
+                ..ledger_record(&p, overlap, rate, self.dt, &c, springs, threshold)
+            };
             st.normal_sum += c.normal;
             return Some(self.out(c, ai, aj, n));
         }
@@ -499,6 +508,9 @@ pub(super) fn ledger_record(
         )
     });
     LedgerPair {
+        n: DVec3::ZERO,
+        arm_i: 0.0,
+        arm_j: 0.0,
         tangential: c.tangential,
         normal: c.normal,
         elastic: normal_elastic_force(p, overlap, overlap.sqrt()),
