@@ -45,17 +45,35 @@ pub fn run(a: &BenchArgs) -> Result<()> {
 }
 
 /// Times `steps` steps of clones of `world` on 1 and 2 threads; prints particle-steps/s.
-fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> Result<()> {
+fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Result<()> {
+    // The 1-thread run steps a copy, the 2-thread run the original: one state fewer in memory,
+    // and only the final positions are kept for the comparison.
     let mut finals = vec![];
+    let mut original = Some(world);
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()?;
-        let (rate, w) = pool.install(|| -> Result<(f64, World)> {
-            let mut w = world.clone();
+        let w = match (threads, original.take()) {
+            (1, Some(o)) => {
+                let c = o.clone();
+                original = Some(o);
+                c
+            }
+            (_, Some(o)) => o,
+            _ => bail!("no state left to time"),
+        };
+        let (rate, pos) = pool.install(|| -> Result<(f64, Vec<DVec3>)> {
+            let mut w = w;
+            let t_ready = Instant::now();
             w.after_load();
+            w.step()?;
+            eprintln!(
+                "{label}: {threads} thread(s): workspace and first step {:.2} s",
+                t_ready.elapsed().as_secs_f64()
+            );
             // Warm-up (first neighbour build, page faults).
-            for _ in 0..20 {
+            for _ in 1..20 {
                 w.step()?;
             }
             w.stage_times = Default::default();
@@ -106,11 +124,11 @@ fn time_threads(label: &str, world: &World, steps: u64, shake: Option<f64>) -> R
                 share(st.neighbors),
                 share(st.integrate)
             );
-            Ok((rate, w))
+            Ok((rate, w.pos))
         })?;
-        finals.push((rate, w));
+        finals.push((rate, pos));
     }
-    let same = finals[0].1.pos == finals[1].1.pos;
+    let same = finals[0].1 == finals[1].1;
     println!(
         "{label}: speed-up 1 → 2 threads ×{:.2}; final states bitwise identical: {same}",
         finals[1].0 / finals[0].0
@@ -137,8 +155,18 @@ fn thermostat(w: &mut World, v: f64) {
 /// at φ = 0.3 and slow affine compression with dissipation; cached under out/bench/.
 pub fn dense_box(grains: usize) -> Result<World> {
     let cache = Path::new("out/bench").join(format!("box{grains}.bin"));
-    if let Ok(w) = crate::io::checkpoint::load::<World>(&cache) {
-        return Ok(w);
+    let t = Instant::now();
+    match crate::io::checkpoint::load::<World>(&cache) {
+        Ok(w) => {
+            eprintln!(
+                "bench box: read {} in {:.2} s",
+                cache.display(),
+                t.elapsed().as_secs_f64()
+            );
+            return Ok(w);
+        }
+        Err(e) if e.is_missing() => {}
+        Err(e) => eprintln!("bench box: {e}; building it again"),
     }
     let m = Material::SEED;
     let rs = 0.0035;
@@ -150,7 +178,9 @@ pub fn dense_box(grains: usize) -> Result<World> {
         hi: DVec3::splat(side),
         periodic: [true; 3],
     };
+    let t = Instant::now();
     let pos = random_sequential(&domain, domain.lo, domain.hi, &radii, 1, 100_000)?;
+    let t_insert = t.elapsed().as_secs_f64();
     let ts = crate::dem::stability::choose_time_step(None, 0.2, rs, 1.3 * rs, &m, 1.0)?;
     let mut w = World::new(domain, m, ts.dt, 0.2 * rs);
     w.rayleigh_time = ts.rayleigh_time;
@@ -167,26 +197,40 @@ pub fn dense_box(grains: usize) -> Result<World> {
             r,
         );
     }
+    let t = Instant::now();
     w.prepare();
+    let t_first = t.elapsed().as_secs_f64();
     eprintln!(
         "building a φ = 0.6 box of {grains} grains (cached in {})…",
         cache.display()
     );
     let target = (solid / 0.6).cbrt();
     let factor: f64 = 0.999;
+    let t = Instant::now();
+    let (mut rounds, mut t_rebuild) = (0usize, 0.0);
     while w.domain.hi.x > target {
+        rounds += 1;
         let f = factor.max(target / w.domain.hi.x);
         w.domain.hi *= f;
         for p in &mut w.pos {
             *p *= f;
         }
+        let tr = Instant::now();
         w.rebuild_neighbors();
+        t_rebuild += tr.elapsed().as_secs_f64();
         for _ in 0..10 {
             w.step()?;
         }
         thermostat(&mut w, 0.05);
     }
+    let t_compress = t.elapsed().as_secs_f64();
+    let t = Instant::now();
     crate::io::checkpoint::save(&cache, &w)?;
+    eprintln!(
+        "bench box: insertion {t_insert:.2} s, first neighbour build {t_first:.2} s, compression {t_compress:.2} s ({rounds} rounds of a rebuild and 10 steps; forced rebuilds {t_rebuild:.2} s, {} builds in all), saving {:.2} s",
+        w.nlist.builds,
+        t.elapsed().as_secs_f64()
+    );
     Ok(w)
 }
 
@@ -200,7 +244,7 @@ fn engine(steps: u64, grains: usize) -> Result<()> {
         solid / (l.x * l.y * l.z),
         w.dt
     );
-    time_threads("engine", &w, steps, Some(0.1))
+    time_threads("engine", w, steps, Some(0.1))
 }
 
 /// Time step of the shear benchmark: the one its target was set for.
@@ -246,7 +290,7 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
         w.rebuild_neighbors();
         println!("shear: skin set to {share} d_min");
     }
-    time_threads("shear", &w, steps, None)
+    time_threads("shear", w, steps, None)
 }
 
 /// Best of five wall times (s) of `f` on a pool of `threads` threads.
