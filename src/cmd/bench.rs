@@ -201,7 +201,7 @@ pub fn dense_box(grains: usize) -> Result<World> {
     w.prepare();
     let t_first = t.elapsed().as_secs_f64();
     eprintln!(
-        "building a φ = 0.6 box of {grains} grains (cached in {})…",
+        "building a φ = 0.6 box of {grains} grains (cached in {}): insertion {t_insert:.2} s, first neighbour build {t_first:.2} s…",
         cache.display()
     );
     let target = (solid / 0.6).cbrt();
@@ -227,7 +227,7 @@ pub fn dense_box(grains: usize) -> Result<World> {
     let t = Instant::now();
     crate::io::checkpoint::save(&cache, &w)?;
     eprintln!(
-        "bench box: insertion {t_insert:.2} s, first neighbour build {t_first:.2} s, compression {t_compress:.2} s ({rounds} rounds of a rebuild and 10 steps; forced rebuilds {t_rebuild:.2} s, {} builds in all), saving {:.2} s",
+        "bench box: compression {t_compress:.2} s ({rounds} rounds of a rebuild and 10 steps; forced rebuilds {t_rebuild:.2} s, {} builds in all), saving {:.2} s",
         w.nlist.builds,
         t.elapsed().as_secs_f64()
     );

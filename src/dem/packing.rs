@@ -45,6 +45,27 @@ pub struct PackingError {
     pub fraction: f64,
 }
 
+/// The 27 cells around a cell, its own first: a rejected try (the common case near the end)
+/// usually finds its overlap there, and the answer does not depend on the order.
+const STENCIL: [[isize; 3]; 27] = {
+    let mut s = [[0isize; 3]; 27];
+    let mut k = 1;
+    let mut n = 0;
+    while n < 27 {
+        let d = [
+            n as isize % 3 - 1,
+            n as isize / 3 % 3 - 1,
+            n as isize / 9 - 1,
+        ];
+        if !(d[0] == 0 && d[1] == 0 && d[2] == 0) {
+            s[k] = d;
+            k += 1;
+        }
+        n += 1;
+    }
+    s
+};
+
 /// Places spheres of the given radii (largest first) at random, without overlap, inside the box
 /// [lo, hi]: fully inside on bounded axes, across the boundary (with periodic images) on periodic
 /// ones. Each grain gets at most `attempts` tries, so it never loops forever. Returned positions
@@ -104,10 +125,9 @@ pub fn random_sequential(
             }
             let c = cell_of(p);
             let mut clear = true;
-            'search: for dz in -1..=1isize {
-                for dy in -1..=1isize {
-                    for dx in -1..=1isize {
-                        let d = [dx, dy, dz];
+            'search: for d in STENCIL {
+                {
+                    {
                         let mut idx = [0usize; 3];
                         for k in 0..3 {
                             let mut v = c[k] + d[k];
