@@ -57,6 +57,19 @@ impl EnergyRow {
         })
     }
 
+    /// Dissipated by each mechanism, both networks together.
+    pub fn normal_damping(&self) -> f64 {
+        self.normal_damping_strong + self.normal_damping_weak
+    }
+
+    pub fn tangential_damping(&self) -> f64 {
+        self.tangential_damping_strong + self.tangential_damping_weak
+    }
+
+    pub fn sliding(&self) -> f64 {
+        self.sliding_strong + self.sliding_weak
+    }
+
     /// Dissipated by the strong network, by the weak one.
     pub fn strong(&self) -> f64 {
         self.normal_damping_strong + self.tangential_damping_strong + self.sliding_strong
@@ -126,11 +139,9 @@ pub fn balance(a: &EnergyRow, b: &EnergyRow) -> Option<Balance> {
         dissipation,
         strong: b.strong() - a.strong(),
         weak: b.weak() - a.weak(),
-        normal_damping: (b.normal_damping_strong + b.normal_damping_weak)
-            - (a.normal_damping_strong + a.normal_damping_weak),
-        tangential_damping: (b.tangential_damping_strong + b.tangential_damping_weak)
-            - (a.tangential_damping_strong + a.tangential_damping_weak),
-        sliding: (b.sliding_strong + b.sliding_weak) - (a.sliding_strong + a.sliding_weak),
+        normal_damping: b.normal_damping() - a.normal_damping(),
+        tangential_damping: b.tangential_damping() - a.tangential_damping(),
+        sliding: b.sliding() - a.sliding(),
         planes: b.planes - a.planes,
         stiffening,
         d_kinetic,

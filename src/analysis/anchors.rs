@@ -6,7 +6,7 @@
 //! The packings differ by the friction μ during compaction (μ = 0 gives random close packing,
 //! high μ random loose packing): the engine makes them with the run's own compaction stage.
 
-use super::grain::{FieldOptions, grain_fields};
+use super::grain::{FieldOptions, grain_fields, tessellation};
 use super::plot::{self, Curve, Panel};
 use super::stats::{mean, sd};
 use super::{AnalysisOptions, Report};
@@ -51,13 +51,17 @@ pub fn measure(
     compaction_steps: u64,
     opts: &AnalysisOptions,
 ) -> anyhow::Result<StaticPacking> {
-    let field_opts = |filters: Filters| FieldOptions {
+    let field_opts = FieldOptions {
         bin_width: opts.bin_width,
         neighbours: opts.neighbours,
-        filters,
+        filters: opts.filters,
     };
-    let g = grain_fields(s, &field_opts(opts.filters))?;
-    let raw = grain_fields(s, &field_opts(Filters::NONE))?;
+    let g = grain_fields(s, &field_opts)?;
+    // Unfiltered, only the LFFS is wanted: one more tessellation, not all the fields again.
+    let raw_lffs: Vec<f64> = tessellation(s, &Filters::NONE)?.cells[..s.n_free]
+        .iter()
+        .map(|c| if c.empty { f64::NAN } else { c.lffs })
+        .collect();
     let slab = g
         .slab
         .ok_or_else(|| anyhow::anyhow!("step {}: a packing needs its two plates", s.step))?;
@@ -85,8 +89,8 @@ pub fn measure(
         phi_bulk: solid / cells,
         lffs_mean: mean(&pick(&g.lffs)),
         lffs_sd: sd(&pick(&g.lffs)),
-        lffs_unfiltered_mean: mean(&pick(&raw.lffs)),
-        lffs_unfiltered_sd: sd(&pick(&raw.lffs)),
+        lffs_unfiltered_mean: mean(&pick(&raw_lffs)),
+        lffs_unfiltered_sd: sd(&pick(&raw_lffs)),
         coordination: mean(&z),
         compaction_steps,
     })

@@ -312,7 +312,7 @@ pub fn drive_observed(
             checkpoint::save(&path, snap).map_err(io_err(&path))?;
         }
         if let Some(log) = energy.as_mut() {
-            log.step(state, !going)?;
+            log.step(state, !going);
         }
         if (plan.checkpoint_every > 0 && step.is_multiple_of(plan.checkpoint_every))
             || plan

@@ -52,13 +52,12 @@ impl EnergyLog {
     }
 
     /// Adds the row of the state now when its step is due (or `force`).
-    pub fn step(&mut self, state: &RunState, force: bool) -> Result<(), RunError> {
+    pub fn step(&mut self, state: &RunState, force: bool) {
         let step = state.world.step;
         let written = self.rows.last().is_some_and(|r| r.step == step);
         if (force || step.is_multiple_of(self.every)) && !written {
             self.record(state);
         }
-        Ok(())
     }
 
     /// Writes `energy.csv` when rows were added since the last write.

@@ -269,11 +269,16 @@ impl World {
                 if let Some(r) = rec.as_deref_mut() {
                     let springs = old.zip(spr.as_deref().map(|s| s[w]));
                     let rate = v_rel.dot(nrm);
-                    r[w] = LedgerPair {
-                        n: nrm,
-                        arm_i: arm,
-                        ..ledger_record(&p, overlap, rate, dt, &c, springs, f64::INFINITY)
-                    };
+                    r[w] = ledger_record(
+                        &p,
+                        (nrm, arm, 0.0),
+                        overlap,
+                        rate,
+                        dt,
+                        &c,
+                        springs,
+                        f64::INFINITY,
+                    );
                 }
             }
         };
@@ -460,12 +465,16 @@ impl PairContext<'_> {
             let c = contact_force(&p, n, overlap, v_rel, spring.as_deref_mut(), self.dt);
             let springs = old.zip(spring.as_deref().copied());
             let rate = v_rel.dot(n);
-            *rec = LedgerPair {
-                n,
-                arm_i: ai,
-                arm_j: aj,
-                ..ledger_record(&p, overlap, rate, self.dt, &c, springs, threshold)
-            };
+            *rec = ledger_record(
+                &p,
+                (n, ai, aj),
+                overlap,
+                rate,
+                self.dt,
+                &c,
+                springs,
+                threshold,
+            );
             st.normal_sum += c.normal;
             return Some(self.out(c, ai, aj, n));
         }
@@ -484,14 +493,15 @@ impl PairContext<'_> {
     }
 }
 
-/// What the ledger keeps of a contact evaluation whose spring went from `.0` to `.1`, the
-/// overlap growing at `rate` over the step. What the spring stored is priced at this overlap;
+/// What the ledger keeps of a contact evaluation at `geometry` (normal, arms of i and j) whose
+/// spring went from `.0` to `.1`, the overlap growing at `rate` over the step. What the spring stored is priced at this overlap;
 /// what the overlap's change did to the old spring's energy (k_t ∝ δ^{1/2}: neither work nor
 /// dissipation) is the stiffening, with the last overlap taken as δ − δ̇ dt.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn ledger_record(
     p: &PairParams,
+    (n, arm_i, arm_j): (DVec3, f64, f64),
     overlap: f64,
     rate: f64,
     dt: f64,
@@ -508,9 +518,9 @@ pub(super) fn ledger_record(
         )
     });
     LedgerPair {
-        n: DVec3::ZERO,
-        arm_i: 0.0,
-        arm_j: 0.0,
+        n,
+        arm_i,
+        arm_j,
         tangential: c.tangential,
         normal: c.normal,
         elastic: normal_elastic_force(p, overlap, overlap.sqrt()),
