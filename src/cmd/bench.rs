@@ -151,23 +151,64 @@ fn thermostat(w: &mut World, v: f64) {
     }
 }
 
-/// A dense (φ ≈ 0.6), shaken, periodic box of bi-disperse seed grains, built by random insertion
-/// at φ = 0.3 and slow affine compression with dissipation; cached under out/bench/.
-pub fn dense_box(grains: usize) -> Result<World> {
-    let cache = Path::new("out/bench").join(format!("box{grains}.bin"));
+/// Largest box built by compression; bigger boxes are copies of one of at most this size.
+const MAX_BUILT_BOX: usize = 25_000;
+
+/// A dense (φ ≈ 0.6), shaken, periodic box of about `grains` bi-disperse seed grains. Up to
+/// [`MAX_BUILT_BOX`] grains it is built by compression ([`compressed_box`]); beyond, one such box
+/// of `grains / k³` grains is built and copied k × k × k times, which keeps the set-up linear in
+/// N and short (the copies are exact, the box being periodic on every axis). Returns the box and
+/// how it was made.
+pub fn dense_box(grains: usize) -> Result<(World, String)> {
+    let k = (1..)
+        .find(|&k: &usize| grains.div_ceil(k * k * k) <= MAX_BUILT_BOX)
+        .unwrap_or(1);
+    let base_grains = (grains as f64 / (k * k * k) as f64).round().max(1.0) as usize;
     let t = Instant::now();
-    match crate::io::checkpoint::load::<World>(&cache) {
-        Ok(w) => {
-            eprintln!(
-                "bench box: read {} in {:.2} s",
-                cache.display(),
-                t.elapsed().as_secs_f64()
-            );
-            return Ok(w);
-        }
-        Err(e) if e.is_missing() => {}
-        Err(e) => eprintln!("bench box: {e}; building it again"),
+    let base = compressed_box(base_grains)?;
+    let t_base = t.elapsed().as_secs_f64();
+    if k == 1 {
+        return Ok((base, format!("built by compression in {t_base:.1} s")));
     }
+    let t = Instant::now();
+    let w = tiled(&base, k);
+    Ok((
+        w,
+        format!(
+            "{k}×{k}×{k} copies of a {base_grains}-grain box built by compression in {t_base:.1} s; copying and the first neighbour build {:.1} s",
+            t.elapsed().as_secs_f64()
+        ),
+    ))
+}
+
+/// `k³` copies of the periodic box `base`, side by side (tangential springs start empty).
+fn tiled(base: &World, k: usize) -> World {
+    let l = base.domain.length();
+    let domain = Domain {
+        lo: base.domain.lo,
+        hi: base.domain.lo + l * k as f64,
+        periodic: [true; 3],
+    };
+    let mut w = World::new(domain, base.material, base.dt, base.nlist.skin);
+    w.rayleigh_time = base.rayleigh_time;
+    for c in 0..k * k * k {
+        let shift = DVec3::new((c % k) as f64, ((c / k) % k) as f64, (c / (k * k)) as f64) * l;
+        for i in 0..base.n_free {
+            w.add_grain(
+                base.pos[i] + shift,
+                base.vel[i],
+                base.omega[i],
+                base.radius[i],
+            );
+        }
+    }
+    w.prepare();
+    w
+}
+
+/// A dense (φ ≈ 0.6), shaken, periodic box of bi-disperse seed grains, built by random insertion
+/// at φ = 0.3 and slow affine compression with dissipation (about 2,300 steps).
+fn compressed_box(grains: usize) -> Result<World> {
     let m = Material::SEED;
     let rs = 0.0035;
     let radii = bidisperse_radii(grains, rs, 1.3, 0.5, 1);
@@ -178,9 +219,7 @@ pub fn dense_box(grains: usize) -> Result<World> {
         hi: DVec3::splat(side),
         periodic: [true; 3],
     };
-    let t = Instant::now();
     let pos = random_sequential(&domain, domain.lo, domain.hi, &radii, 1, 100_000)?;
-    let t_insert = t.elapsed().as_secs_f64();
     let ts = crate::dem::stability::choose_time_step(None, 0.2, rs, 1.3 * rs, &m, 1.0)?;
     let mut w = World::new(domain, m, ts.dt, 0.2 * rs);
     w.rayleigh_time = ts.rayleigh_time;
@@ -197,45 +236,31 @@ pub fn dense_box(grains: usize) -> Result<World> {
             r,
         );
     }
-    let t = Instant::now();
     w.prepare();
-    let t_first = t.elapsed().as_secs_f64();
-    eprintln!(
-        "building a φ = 0.6 box of {grains} grains (cached in {}): insertion {t_insert:.2} s, first neighbour build {t_first:.2} s…",
-        cache.display()
-    );
     let target = (solid / 0.6).cbrt();
     let factor: f64 = 0.999;
-    let t = Instant::now();
-    let (mut rounds, mut t_rebuild) = (0usize, 0.0);
     while w.domain.hi.x > target {
-        rounds += 1;
         let f = factor.max(target / w.domain.hi.x);
         w.domain.hi *= f;
         for p in &mut w.pos {
             *p *= f;
         }
-        let tr = Instant::now();
         w.rebuild_neighbors();
-        t_rebuild += tr.elapsed().as_secs_f64();
         for _ in 0..10 {
             w.step()?;
         }
         thermostat(&mut w, 0.05);
     }
-    let t_compress = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    crate::io::checkpoint::save(&cache, &w)?;
-    eprintln!(
-        "bench box: compression {t_compress:.2} s ({rounds} rounds of a rebuild and 10 steps; forced rebuilds {t_rebuild:.2} s, {} builds in all), saving {:.2} s",
-        w.nlist.builds,
-        t.elapsed().as_secs_f64()
-    );
     Ok(w)
 }
 
 fn engine(steps: u64, grains: usize) -> Result<()> {
-    let w = dense_box(grains)?;
+    let t = Instant::now();
+    let (w, how) = dense_box(grains)?;
+    eprintln!(
+        "engine: box ready to step in {:.1} s ({how})",
+        t.elapsed().as_secs_f64()
+    );
     let solid: f64 = w.radius.iter().map(|&r| sphere_volume(r)).sum();
     let l = w.domain.length();
     println!(
@@ -326,7 +351,7 @@ fn tess_bench(grains: usize) -> Result<()> {
             );
         }
     }
-    let w = dense_box(grains)?;
+    let (w, _) = dense_box(grains)?;
     let pos: Vec<[f64; 3]> = w.pos.iter().map(|p| p.to_array()).collect();
     let input = crate::tess::TessInput {
         positions: &pos,
