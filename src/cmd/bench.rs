@@ -2,7 +2,7 @@
 //! timed tests).
 
 use crate::dem::material::sphere_volume;
-use crate::dem::packing::{bidisperse_radii, random_sequential};
+use crate::dem::packing::{bidisperse_radii, random_sequential, sample_normal};
 use crate::dem::{Domain, Material, World};
 use anyhow::{Context, Result, bail};
 use glam::DVec3;
@@ -181,7 +181,10 @@ pub fn dense_box(grains: usize) -> Result<(World, String)> {
     ))
 }
 
-/// `k³` copies of the periodic box `base`, side by side (tangential springs start empty).
+/// `k³` copies of the periodic box `base`, side by side (tangential springs start empty). The
+/// velocities are drawn afresh (Gaussian, the base's r.m.s.), so that the copies do not move
+/// alike and the fastest grain, which sets how often the neighbour list is rebuilt, is the
+/// fastest of N grains, not of the base's.
 fn tiled(base: &World, k: usize) -> World {
     let l = base.domain.length();
     let domain = Domain {
@@ -191,15 +194,23 @@ fn tiled(base: &World, k: usize) -> World {
     };
     let mut w = World::new(domain, base.material, base.dt, base.nlist.skin);
     w.rayleigh_time = base.rayleigh_time;
+    let n = base.n_free.max(1) as f64;
+    let rms = (base.vel[..base.n_free]
+        .iter()
+        .map(|v| v.length_squared())
+        .sum::<f64>()
+        / (3.0 * n))
+        .sqrt();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     for c in 0..k * k * k {
         let shift = DVec3::new((c % k) as f64, ((c / k) % k) as f64, (c / (k * k)) as f64) * l;
         for i in 0..base.n_free {
-            w.add_grain(
-                base.pos[i] + shift,
-                base.vel[i],
-                base.omega[i],
-                base.radius[i],
-            );
+            let v = DVec3::new(
+                sample_normal(&mut rng),
+                sample_normal(&mut rng),
+                sample_normal(&mut rng),
+            ) * rms;
+            w.add_grain(base.pos[i] + shift, v, base.omega[i], base.radius[i]);
         }
     }
     w.prepare();

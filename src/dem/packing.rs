@@ -270,3 +270,10 @@ mod tests {
         );
     }
 }
+
+/// A standard normal sample by Box–Muller (keeps the dependency list short).
+pub fn sample_normal(rng: &mut impl rand::Rng) -> f64 {
+    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.r#gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}

@@ -197,8 +197,8 @@ impl Scene {
                     file: file.to_string(),
                     err,
                 })?;
+            use crate::dem::packing::sample_normal;
             use rand::SeedableRng;
-            use rand_distr_normal::sample_normal;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(g.seed ^ 0x7e10c17);
             for (p, &r) in positions.iter().zip(&radii.generated) {
                 let v = if g.speed > 0.0 {
@@ -422,14 +422,4 @@ fn check_inside(
         }
     }
     Ok(())
-}
-
-/// Standard normal samples by Box–Muller (keeps the dependency list short).
-mod rand_distr_normal {
-    use rand::Rng;
-    pub fn sample_normal(rng: &mut impl Rng) -> f64 {
-        let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-        let u2: f64 = rng.r#gen();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
 }
