@@ -208,6 +208,13 @@ pub fn triangular_monolayer(
     (centres, radii)
 }
 
+/// A standard normal sample by Box–Muller (keeps the dependency list short).
+pub fn sample_normal(rng: &mut impl rand::Rng) -> f64 {
+    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
+    let u2: f64 = rng.r#gen();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -269,11 +276,4 @@ mod tests {
                 .all(|p| p.x >= 0.0 && p.x < 0.05 && p.y >= 0.0 && p.y < 0.05)
         );
     }
-}
-
-/// A standard normal sample by Box–Muller (keeps the dependency list short).
-pub fn sample_normal(rng: &mut impl rand::Rng) -> f64 {
-    let u1: f64 = rng.gen_range(f64::EPSILON..1.0);
-    let u2: f64 = rng.r#gen();
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
