@@ -326,7 +326,48 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
         w.rebuild_neighbors();
         println!("shear: skin set to {share} d_min");
     }
-    time_threads("shear", w, steps, None)
+    let copy = w.clone();
+    time_threads("shear", w, steps, None)?;
+    compare_kernels("shear", copy, steps)
+}
+
+/// The lane-wise and the scalar pair loop on 1 thread, interleaved (5 rounds of `steps / 2`
+/// steps each, from the same state): the best rate of each and their ratio.
+fn compare_kernels(label: &str, world: World, steps: u64) -> Result<()> {
+    use crate::dem::world::PairKernel;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+    let steps = (steps / 2).max(1);
+    let mut best = [0.0f64; 2];
+    let mut finals: [Option<Vec<DVec3>>; 2] = [None, None];
+    pool.install(|| -> Result<()> {
+        for _ in 0..5 {
+            for (k, kernel) in [PairKernel::Lanes, PairKernel::Scalar]
+                .into_iter()
+                .enumerate()
+            {
+                let mut w = world.clone();
+                w.kernel = kernel;
+                w.after_load();
+                w.step()?;
+                let t0 = Instant::now();
+                for _ in 0..steps {
+                    w.step()?;
+                }
+                let rate = w.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64();
+                best[k] = best[k].max(rate);
+                finals[k] = Some(w.pos);
+            }
+        }
+        Ok(())
+    })?;
+    println!(
+        "{label}: pair loop, 1 thread, best of 5 interleaved: lanes {:.2} M, scalar {:.2} M particle-steps/s (×{:.2}); final states bitwise identical: {}",
+        best[0] / 1e6,
+        best[1] / 1e6,
+        best[0] / best[1],
+        finals[0] == finals[1]
+    );
+    Ok(())
 }
 
 /// Best of five wall times (s) of `f` on a pool of `threads` threads.

@@ -2,6 +2,7 @@
 
 pub mod blocks;
 pub mod contact;
+pub mod contact_lanes;
 pub mod domain;
 pub mod invariants;
 pub mod ledger;

@@ -341,3 +341,31 @@ fn every_output_is_written_and_readable() {
             .ends_with(".tmp"))
     );
 }
+
+/// The lane-wise pair loop (the default) and the scalar one give bitwise the same shear run:
+/// plates, periodic images, friction, the servo, rebuilds, sliding and opening contacts.
+#[test]
+fn lane_and_scalar_pair_loops_give_the_same_trajectory() {
+    let run = |kernel: fivefold::dem::world::PairKernel| {
+        let mut s = state(SMOKE);
+        s.world.kernel = kernel;
+        for _ in 0..3000 {
+            s.world.step().unwrap();
+        }
+        s.world
+    };
+    let lanes = run(fivefold::dem::world::PairKernel::Lanes);
+    let scalar = run(fivefold::dem::world::PairKernel::Scalar);
+    let bits = |v: &[glam::DVec3]| {
+        v.iter()
+            .flat_map(|x| x.to_array().map(f64::to_bits))
+            .collect::<Vec<_>>()
+    };
+    assert!(lanes.nlist.builds > 1, "the run must rebuild its list");
+    assert!(lanes.last_contacts > 100);
+    assert_eq!(bits(&lanes.pos), bits(&scalar.pos));
+    assert_eq!(bits(&lanes.vel), bits(&scalar.vel));
+    assert_eq!(bits(&lanes.omega), bits(&scalar.omega));
+    assert_eq!(bits(&lanes.springs), bits(&scalar.springs));
+    assert_eq!(bits(&lanes.force), bits(&scalar.force));
+}

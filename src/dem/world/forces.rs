@@ -5,8 +5,9 @@
 //! slots, so the parallel loop writes nothing shared; each sphere then sums its slots in
 //! ascending block order, so the forces are bitwise the same whatever the thread count.
 
-use super::World;
 use super::kinds::ParamSource;
+use super::pair_lanes::{LaneInputs, LaneOutputs, block_lanes};
+use super::{PairKernel, World};
 use crate::dem::blocks::{MERGE_CHUNK, PairBlocks};
 use crate::dem::contact::{
     ContactForce, PairParams, contact_arm, contact_force, normal_elastic_force, pair_params,
@@ -106,6 +107,19 @@ impl World {
         let params = self.ws.params.source();
         let plan = &self.ws.blocks;
         let local_j = &plan.local_j;
+        let lanes =
+            (!LEDGER && self.tangential && self.kernel == PairKernel::Lanes).then(|| LaneInputs {
+                shifts: ctx.shifts,
+                pos: ctx.pos,
+                vel: ctx.vel,
+                omega: ctx.omega,
+                radius: ctx.radius,
+                dt: ctx.dt,
+                pairs,
+                rows,
+                local_j,
+                params,
+            });
         let all = BlockSpan {
             blocks: 0..plan.blocks(),
             acc: &mut self.ws.acc,
@@ -125,6 +139,15 @@ impl World {
                 mut rec,
                 ..
             } = v;
+            if let (Some(inp), Some(spr)) = (lanes.as_ref(), spr.as_deref_mut()) {
+                let mut out = LaneOutputs {
+                    acc,
+                    pf,
+                    touch,
+                    spr,
+                };
+                return block_lanes(inp, &mut out, (a, e), k0);
+            }
             acc.fill([DVec3::ZERO; 2]);
             let mut st = ChunkStats::default();
             // Row by row: grain i's state is loaded once and its own sum kept in registers.

@@ -17,6 +17,7 @@ mod energy;
 mod forces;
 mod integrate;
 mod kinds;
+mod pair_lanes;
 mod rebuild;
 #[cfg(test)]
 mod tests;
@@ -57,6 +58,18 @@ impl StageTimes {
     pub fn total(&self) -> Duration {
         self.integrate + self.neighbors + self.pairs + self.merge
     }
+}
+
+/// How the pair loop evaluates touching pairs. Both give bitwise the same forces; the scalar
+/// loop is the reference the lane-wise one is tested against.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PairKernel {
+    /// [`LANES`](crate::dem::contact_lanes::LANES) pairs at a time (frictional scenes with the
+    /// energy ledger off; the others always take the scalar loop).
+    #[default]
+    Lanes,
+    /// One pair at a time.
+    Scalar,
 }
 
 /// How a sphere moves: integrated, or carried by plate k.
@@ -115,6 +128,9 @@ pub struct World {
     /// The energy ledger, when on (a measurement, not saved: it restarts with a resumed run).
     #[serde(skip)]
     ledger: Option<LedgerState>,
+    /// How the pair loop evaluates contacts (not saved: it does not change the trajectory).
+    #[serde(skip)]
+    pub kernel: PairKernel,
 }
 
 impl World {
@@ -153,6 +169,7 @@ impl World {
             last_contacts: 0,
             stage_times: StageTimes::default(),
             ledger: None,
+            kernel: PairKernel::default(),
         }
     }
 

@@ -1,0 +1,217 @@
+//! The pair loop's fast path: one block's pairs, the touching ones evaluated [`LANES`] at a
+//! time by [`contact_lanes`], for frictional scenes with the energy ledger off.
+//!
+//! A block is walked in three passes over each batch: a scalar screen that keeps the touching
+//! pairs and copies their inputs into lanes (and forgets the springs of pairs that opened), the
+//! lane-wise law, and a scalar pass that adds the results into the block's slots in pair
+//! order, row sums flushed where the row changes. The sums are thus done in the order of the
+//! scalar loop, so forces, springs and trajectories are bitwise those of the scalar path.
+
+use super::forces::ChunkStats;
+use super::kinds::ParamSource;
+use crate::dem::contact_lanes::{LANES, LaneOut, PairLanes, V3, contact_lanes};
+use crate::dem::neighbor::{NO_SHIFT, Pair};
+use glam::DVec3;
+
+/// What one block's fast path reads.
+pub(super) struct LaneInputs<'a> {
+    pub shifts: &'a [DVec3],
+    pub pos: &'a [DVec3],
+    pub vel: &'a [DVec3],
+    pub omega: &'a [DVec3],
+    pub radius: &'a [f64],
+    pub dt: f64,
+    pub pairs: &'a [Pair],
+    pub rows: &'a [u32],
+    pub local_j: &'a [u32],
+    pub params: ParamSource<'a>,
+}
+
+/// What one block's fast path writes: its slots, and its pairs' force, touch flag and spring
+/// (indexed from the block's first pair).
+pub(super) struct LaneOutputs<'a> {
+    pub acc: &'a mut [[DVec3; 2]],
+    pub pf: &'a mut [DVec3],
+    pub touch: &'a mut [u8],
+    pub spr: &'a mut [DVec3],
+}
+
+/// Pairs screened at a time; their contacts fill at most `CHUNK / LANES` batches.
+const CHUNK: usize = 64;
+const BATCHES: usize = CHUNK / LANES;
+
+#[inline(always)]
+fn put(v: &mut V3, l: usize, x: DVec3) {
+    v.x.0[l] = x.x;
+    v.y.0[l] = x.y;
+    v.z.0[l] = x.z;
+}
+
+#[inline(always)]
+fn get(v: &V3, l: usize) -> DVec3 {
+    DVec3::new(v.x.0[l], v.y.0[l], v.z.0[l])
+}
+
+/// The running row sum and the block's statistics, carried across chunks.
+struct Adder {
+    /// Slot of the row being summed (the block's scratch slot before the first contact).
+    slot: usize,
+    row: u32,
+    fi: DVec3,
+    ti: DVec3,
+    st: ChunkStats,
+}
+
+impl Adder {
+    /// Adds the chunk's `count` contacts in the scalar loop's order. The row sum goes into its
+    /// slot where the row changes; elsewhere +0 is added, which leaves a slot bitwise as it is
+    /// (a slot starts at +0 and sums never make −0 from it), so the loop needs no branch.
+    #[inline(always)]
+    fn add(
+        &mut self,
+        out: &mut LaneOutputs,
+        (first_row, k0): (usize, usize),
+        c: &Contacts,
+        count: usize,
+    ) {
+        for m in 0..count {
+            let (res, l) = (&c.results[m / LANES], m % LANES);
+            let row = c.row[m];
+            let change = row != self.row;
+            let (flush_f, flush_t) = if change {
+                (self.fi, self.ti)
+            } else {
+                (DVec3::ZERO, DVec3::ZERO)
+            };
+            out.acc[self.slot][0] += flush_f;
+            out.acc[self.slot][1] += flush_t;
+            let (base_f, base_t) = if change {
+                (DVec3::ZERO, DVec3::ZERO)
+            } else {
+                (self.fi, self.ti)
+            };
+            self.row = row;
+            self.slot = row as usize - first_row;
+            let f = get(&res.f, l);
+            let overlap = res.overlap.0[l];
+            let b = &c.lanes[m / LANES];
+            let r_min = b.ri.0[l].min(b.rj.0[l]);
+            if overlap > self.st.max_ratio * r_min {
+                self.st.max_ratio = overlap / r_min;
+                self.st.worst_pair = c.g[m] as usize;
+            }
+            self.fi = base_f + f;
+            self.ti = base_t + get(&res.ti, l);
+            let (lj, k) = (c.lj[m] as usize, c.g[m] as usize - k0);
+            out.acc[lj][0] -= f;
+            out.acc[lj][1] += get(&res.tj, l);
+            out.pf[k] = f;
+            out.spr[k] = get(&res.spring, l);
+        }
+        self.st.contacts += count;
+    }
+}
+
+/// One chunk's touching pairs, in list order: where each sits, and their lanes.
+struct Contacts {
+    g: [u32; CHUNK],
+    row: [u32; CHUNK],
+    lj: [u32; CHUNK],
+    d: [DVec3; CHUNK],
+    dist2: [f64; CHUNK],
+    lanes: [PairLanes; BATCHES],
+    results: [LaneOut; BATCHES],
+}
+
+/// Rows `[a, e)` of the half list (a block), its first pair at list index `k0`.
+pub(super) fn block_lanes(
+    inp: &LaneInputs,
+    out: &mut LaneOutputs,
+    (a, e): (usize, usize),
+    k0: usize,
+) -> ChunkStats {
+    out.acc.fill([DVec3::ZERO; 2]);
+    let (g_lo, g_hi) = (inp.rows[a] as usize, inp.rows[e] as usize);
+    if g_lo == g_hi {
+        return ChunkStats::default();
+    }
+    // The scratch slot: the block's first own slot, which receives only +0 through it.
+    let mut adder = Adder {
+        slot: 0,
+        row: u32::MAX,
+        fi: DVec3::ZERO,
+        ti: DVec3::ZERO,
+        st: ChunkStats::default(),
+    };
+    let mut c = Contacts {
+        g: [0; CHUNK],
+        row: [0; CHUNK],
+        lj: [0; CHUNK],
+        d: [DVec3::ZERO; CHUNK],
+        dist2: [0.0; CHUNK],
+        lanes: [PairLanes::default(); BATCHES],
+        results: [LaneOut::default(); BATCHES],
+    };
+    let mut g0 = g_lo;
+    while g0 < g_hi {
+        let g1 = (g0 + CHUNK).min(g_hi);
+        // Screen: keep the touching pairs without a branch; forget the springs that opened.
+        let mut n = 0;
+        let touch = &mut out.touch[g0 - k0..g1 - k0];
+        for ((g, pair), t) in (g0..g1).zip(&inp.pairs[g0..g1]).zip(touch) {
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            let near = inp.pos[j] - inp.pos[i];
+            let d = if pair.image == NO_SHIFT {
+                near
+            } else {
+                near + inp.shifts[pair.image as usize]
+            };
+            let rsum = inp.radius[i] + inp.radius[j];
+            let dist2 = d.length_squared();
+            let touching = dist2 < rsum * rsum;
+            if *t != 0 && !touching {
+                out.spr[g - k0] = DVec3::ZERO;
+            }
+            *t = touching as u8;
+            let m = n & (CHUNK - 1);
+            c.g[m] = g as u32;
+            c.d[m] = d;
+            c.dist2[m] = dist2;
+            n += touching as usize;
+        }
+        // Gather the contacts' inputs into lanes.
+        for m in 0..n {
+            let (b, l) = (&mut c.lanes[m / LANES], m % LANES);
+            let g = c.g[m] as usize;
+            let pair = inp.pairs[g];
+            let (i, j) = (pair.i as usize, pair.j as usize);
+            c.row[m] = pair.i;
+            c.lj[m] = inp.local_j[g];
+            put(&mut b.d, l, c.d[m]);
+            b.dist2.0[l] = c.dist2[m];
+            b.ri.0[l] = inp.radius[i];
+            b.rj.0[l] = inp.radius[j];
+            put(&mut b.vi, l, inp.vel[i]);
+            put(&mut b.vj, l, inp.vel[j]);
+            put(&mut b.wi, l, inp.omega[i]);
+            put(&mut b.wj, l, inp.omega[j]);
+            put(&mut b.spring, l, out.spr[g - k0]);
+            let p = inp.params.get(i, j, g);
+            b.kn.0[l] = p.kn;
+            b.kt.0[l] = p.kt;
+            b.eta_n.0[l] = p.eta_n;
+            b.eta_t.0[l] = p.eta_t;
+            b.mu.0[l] = p.mu;
+        }
+        // The lanes past `n` hold earlier inputs or zeros: evaluated, never added.
+        for (r, b) in c.results.iter_mut().zip(&c.lanes).take(n.div_ceil(LANES)) {
+            *r = contact_lanes(b, inp.dt);
+        }
+        adder.add(out, (a, k0), &c, n);
+        g0 = g1;
+    }
+    // The last row's sum.
+    out.acc[adder.slot][0] += adder.fi;
+    out.acc[adder.slot][1] += adder.ti;
+    adder.st
+}
