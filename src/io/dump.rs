@@ -315,9 +315,11 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
             let mut vv = [0.0; 3];
             let mut ww = [0.0; 3];
             let mut ff = [0.0; 3];
-            let mut count = 0;
-            for (c, tok) in map.iter().zip(l.split_whitespace()) {
-                count += 1;
+            let mut toks = l.split_ascii_whitespace();
+            for c in &map {
+                let Some(tok) = toks.next() else {
+                    return Err(self.err(ln, columns_found(map.len(), l)));
+                };
                 let bad =
                     |what: &str| self.err(ln, format!("cannot parse {what} '{}'", short(tok)));
                 match *c {
@@ -332,9 +334,8 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                     Col::Ignore => {}
                 }
             }
-            let total = l.split_whitespace().count();
-            if count != map.len() || total != map.len() {
-                return Err(self.err(ln, format!("expected {} columns, found {total}", map.len())));
+            if toks.next().is_some() {
+                return Err(self.err(ln, columns_found(map.len(), l)));
             }
             f.ids.push(id);
             f.types.push(ty);
@@ -355,6 +356,11 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         f.forces = fo;
         Ok(f)
     }
+}
+
+fn columns_found(want: usize, line: &str) -> String {
+    let total = line.split_ascii_whitespace().count();
+    format!("expected {want} columns, found {total}")
 }
 
 fn short(s: &str) -> String {

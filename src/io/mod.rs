@@ -2,6 +2,7 @@
 //! checkpoints.
 
 pub mod checkpoint;
+pub mod decimal;
 pub mod dump;
 pub mod roles;
 pub mod table;

@@ -30,11 +30,12 @@ mod vector;
 pub use cell::{Cell, CellFace, FaceSource};
 pub use grid::TessInput;
 
+use crate::io::atomic_write;
+use crate::io::decimal::Formatter;
 use cell::{Poly, area_vector};
 use grid::Grid;
 use rayon::prelude::*;
 use search::{CellOutcome, SearchWorkspace};
-use std::io::Write;
 use std::path::Path;
 use vector::{dot, norm, sub};
 
@@ -473,7 +474,8 @@ pub fn summarize(t: &Tessellation, include: impl Fn(usize) -> bool) -> Summary {
 
 /// Write one CSV line per grain:
 /// `id,volume,phi_local,faces,n3,n4,n5,n6,n7,n8,lffs,neighbours,touches_boundary,empty`
-/// (`neighbours` is the count). Written to `path.tmp`, then renamed.
+/// (`neighbours` is the count; numbers as `Display` writes them). Built in memory, then
+/// written atomically.
 pub fn write_cells_csv(
     path: impl AsRef<Path>,
     ids: &[u64],
@@ -486,38 +488,31 @@ pub fn write_cells_csv(
             format!("{} ids for {} cells", ids.len(), t.cells.len()),
         ));
     }
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = std::path::PathBuf::from(tmp);
-    {
-        let f = std::fs::File::create(&tmp)?;
-        let mut w = std::io::BufWriter::new(f);
-        writeln!(
-            w,
-            "id,volume,phi_local,faces,n3,n4,n5,n6,n7,n8,lffs,neighbours,touches_boundary,empty"
-        )?;
-        for (id, c) in ids.iter().zip(&t.cells) {
-            writeln!(
-                w,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                id,
-                c.volume,
-                c.packing_fraction,
-                c.faces,
-                c.index[0],
-                c.index[1],
-                c.index[2],
-                c.index[3],
-                c.index[4],
-                c.index[5],
-                c.lffs,
-                c.neighbours.len(),
-                c.touches_boundary as u8,
-                c.empty as u8
-            )?;
+    let mut out = Vec::with_capacity(96 * (ids.len() + 1));
+    out.extend_from_slice(
+        b"id,volume,phi_local,faces,n3,n4,n5,n6,n7,n8,lffs,neighbours,touches_boundary,empty\n",
+    );
+    let mut f = Formatter::new();
+    for (id, c) in ids.iter().zip(&t.cells) {
+        f.push_u64(&mut out, *id);
+        out.push(b',');
+        f.push_f64(&mut out, c.volume);
+        out.push(b',');
+        f.push_f64(&mut out, c.packing_fraction);
+        for v in [c.faces].iter().chain(&c.index[..6]) {
+            out.push(b',');
+            f.push_u64(&mut out, *v as u64);
         }
-        w.flush()?;
-        w.get_ref().sync_all()?;
+        out.push(b',');
+        f.push_f64(&mut out, c.lffs);
+        out.push(b',');
+        f.push_u64(&mut out, c.neighbours.len() as u64);
+        out.extend_from_slice(match (c.touches_boundary, c.empty) {
+            (false, false) => b",0,0\n",
+            (false, true) => b",0,1\n",
+            (true, false) => b",1,0\n",
+            (true, true) => b",1,1\n",
+        });
     }
-    std::fs::rename(&tmp, path)
+    atomic_write(path, &out)
 }
