@@ -132,6 +132,16 @@ impl Dual {
         }
         let tris = &self.tris[..nt];
         let s = &mut self.s[..nt];
+        // most planes that reach this far still miss the cell: find that out first,
+        // without the bookkeeping of a cut
+        let mut any_out = false;
+        for (sk, tr) in s.iter_mut().zip(tris) {
+            *sk = n[0] * tr.v[0] + n[1] * tr.v[1] + n[2] * tr.v[2] - rhs;
+            any_out |= *sk > tol;
+        }
+        if !any_out {
+            return Clip::Unchanged;
+        }
         let outl = &mut self.outl[..nt];
         let mut nout = 0usize;
         // smallest plane value (some vertex is inside iff it is below -tol)
@@ -139,18 +149,13 @@ impl Dual {
         // largest squared radius of the kept vertices
         let mut kept_r2 = 0.0f64;
         for t in 0..nt {
-            let tr = &tris[t];
-            let sk = n[0] * tr.v[0] + n[1] * tr.v[1] + n[2] * tr.v[2] - rhs;
-            s[t] = sk;
+            let sk = s[t];
             let o = sk > tol;
             outl[nout] = t as u16;
             nout += o as usize;
             smin = if sk < smin { sk } else { smin };
-            let r2 = if o { 0.0 } else { tr.r2 };
+            let r2 = if o { 0.0 } else { tris[t].r2 };
             kept_r2 = if r2 > kept_r2 { r2 } else { kept_r2 };
-        }
-        if nout == 0 {
-            return Clip::Unchanged;
         }
         if smin >= -tol {
             return Clip::Empty;

@@ -47,6 +47,8 @@ struct Near {
     off: [[f64; WA]; 3],
     /// whether the periodic shift is zero
     zs: [[bool; WA]; 3],
+    /// lower edge of the (unwrapped) block along the axis, relative to the centre
+    b0: [[f64; WA]; 3],
 }
 
 const W: usize = 2 * K0 as usize + 1;
@@ -135,6 +137,11 @@ impl Grid {
             rmax2: ws.dual.rmax2,
             dc2: 0.0,
             degenerate: false,
+            big2: self.phase1_reach * self.phase1_reach,
+            misses: 0,
+            box_ok: false,
+            vmin: [0.0; 3],
+            vmax: [0.0; 3],
         };
         st.update_dc(ri2, self.r2max);
         let home = self.home(xi);
@@ -195,6 +202,7 @@ impl Grid {
         ws.cands = cands;
         ws.keys = keys;
         // phase 1b: the rest of the sorted offsets
+        let thr = 0.5 * (self.r2max - ri2) * (1.0 + 1e-12) + 1e-300;
         for &(o, d2) in &self.offsets[first..] {
             if d2 >= st.dc2 {
                 break;
@@ -204,6 +212,21 @@ impl Grid {
             let e2 = 0.0 + nr.gap2[0][k[0]] + nr.gap2[1][k[1]] + nr.gap2[2][k[2]];
             if e2 >= st.dc2 {
                 continue;
+            }
+            if st.dc2 > st.big2 {
+                // a large cell: the phase-2 test, which bounds by the cell's box
+                if !st.box_ok {
+                    (st.vmin, st.vmax) = ws.dual.aabb();
+                    st.box_ok = true;
+                }
+                let mut g = 0.0;
+                for a in 0..3 {
+                    let b0 = nr.b0[a][k[a]];
+                    g += g_min(b0, b0 + self.bs[a], st.vmin[a], st.vmax[a]);
+                }
+                if g >= thr {
+                    continue;
+                }
             }
             let blk = self.near_block(&nr, o);
             match self.cut_range(i, ri2, blk, ws, &mut st, tol_mul, skip_failures) {
@@ -217,7 +240,6 @@ impl Grid {
         if st.dc2.sqrt() > self.phase1_reach {
             // phase 2: separable bounding-box criterion
             let (vmin, vmax) = ws.dual.aabb();
-            let thr = 0.5 * (self.r2max - ri2) * (1.0 + 1e-12) + 1e-300;
             let mut gmin = [0.0; 3];
             let mut m = [0.0; 3];
             for a in 0..3 {
@@ -289,6 +311,7 @@ impl Grid {
             idx: [[None; WA]; 3],
             off: [[0.0; WA]; 3],
             zs: [[true; WA]; 3],
+            b0: [[0.0; WA]; 3],
         };
         let stride = [
             1usize,
@@ -306,6 +329,7 @@ impl Grid {
                     (-(b0 + self.bs[a])).max(0.0)
                 };
                 nr.gap2[a][k] = g * g;
+                nr.b0[a][k] = b0;
                 // as in `block`
                 let n = self.nb[a];
                 let mut shift = 0.0;
@@ -486,12 +510,30 @@ fn try_cut(
     if rhs > 0.0 && rhs * rhs >= d2 * st.rmax2 {
         return BlockResult::Continue;
     }
+    // Large cells (a column up to a far wall) have a loose radius: test the plane against
+    // the bounding box too once planes start to miss. The sum is taken in the order of
+    // the plane test in `Dual::clip`, and rounding is monotonic, so `h <= rhs` proves
+    // that no vertex can be found outside.
+    if st.dc2 > st.big2 && st.misses >= 2 {
+        if !st.box_ok {
+            (st.vmin, st.vmax) = ws.dual.aabb();
+            st.box_ok = true;
+        }
+        let h = (p[0] * st.vmin[0]).max(p[0] * st.vmax[0])
+            + (p[1] * st.vmin[1]).max(p[1] * st.vmax[1])
+            + (p[2] * st.vmin[2]).max(p[2] * st.vmax[2]);
+        if h <= rhs {
+            return BlockResult::Continue;
+        }
+    }
     let tol = EPS_REL * tol_mul * (d2 * st.rmax2.max(d2)).sqrt();
     match ws.dual.clip(p, rhs, tol, FaceSource::Grain(j)) {
-        Clip::Unchanged => {}
+        Clip::Unchanged => st.misses += 1,
         Clip::Cut => {
             st.rmax2 = ws.dual.rmax2;
             st.update_dc(ri2, r2max);
+            st.misses = 0;
+            st.box_ok = false;
         }
         Clip::Empty => return BlockResult::Empty,
         Clip::Failed => {
@@ -515,6 +557,14 @@ struct SearchState {
     rmax2: f64,
     dc2: f64,
     degenerate: bool,
+    /// `dc2` above which a cell counts as large (it reaches beyond phase 1)
+    big2: f64,
+    /// planes clipped without effect since the last cut
+    misses: u32,
+    /// whether `vmin`, `vmax` bound the cell as it is now
+    box_ok: bool,
+    vmin: [f64; 3],
+    vmax: [f64; 3],
 }
 
 impl SearchState {
