@@ -59,7 +59,7 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
             bail!("{name}: must lie in [0, 1), got {v}");
         }
     }
-    let frames = crate::io::dump::read_dump(&a.dump)?;
+    let frames = crate::io::dump::read_dump_without_spins_forces(&a.dump)?;
     if frames.is_empty() {
         bail!("{}: no frames", a.dump.display());
     }

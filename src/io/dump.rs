@@ -77,18 +77,32 @@ pub fn is_dump(path: &Path) -> bool {
 
 /// Read all frames of a text dump file.
 pub fn read_dump(path: impl AsRef<Path>) -> Result<Vec<DumpFrame>, DumpError> {
-    let path = path.as_ref();
+    read(path.as_ref(), true)
+}
+
+/// [`read_dump`] without angular velocities and forces: their columns are skipped unread
+/// (`omegas` and `forces` stay `None`), which saves most of the parsing for commands that
+/// need only positions, radii, types and velocities.
+pub fn read_dump_without_spins_forces(path: impl AsRef<Path>) -> Result<Vec<DumpFrame>, DumpError> {
+    read(path.as_ref(), false)
+}
+
+fn read(path: &Path, spins_forces: bool) -> Result<Vec<DumpFrame>, DumpError> {
     let name = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| DumpError {
         file: name.clone(),
         line: 0,
         reason: e.to_string(),
     })?;
-    parse_dump(&name, &bytes)
+    parse(&name, &bytes, spins_forces)
 }
 
 /// Parse dump text (`name` is used in error messages).
 pub fn parse_dump(name: &str, bytes: &[u8]) -> Result<Vec<DumpFrame>, DumpError> {
+    parse(name, bytes, true)
+}
+
+fn parse(name: &str, bytes: &[u8], spins_forces: bool) -> Result<Vec<DumpFrame>, DumpError> {
     let text = std::str::from_utf8(bytes).map_err(|e| {
         let line = bytes[..e.valid_up_to()]
             .iter()
@@ -105,6 +119,7 @@ pub fn parse_dump(name: &str, bytes: &[u8]) -> Result<Vec<DumpFrame>, DumpError>
         name,
         lines: text.lines().enumerate().peekable(),
         last_line: 0,
+        spins_forces,
     };
     let mut frames = Vec::new();
     while p.skip_blank() {
@@ -117,6 +132,8 @@ struct Parser<'a, I: Iterator<Item = (usize, &'a str)>> {
     name: &'a str,
     lines: std::iter::Peekable<I>,
     last_line: usize,
+    /// whether angular velocities and forces are read (else their columns are skipped)
+    spins_forces: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -285,7 +302,15 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 }),
             }
         };
-        let (has_v, has_w, has_f) = (group(6)?, group(9)?, group(12)?);
+        let (has_v, mut has_w, mut has_f) = (group(6)?, group(9)?, group(12)?);
+        if !self.spins_forces {
+            (has_w, has_f) = (false, false);
+            for c in &mut map {
+                if matches!(c, Col::Omega(_) | Col::F(_)) {
+                    *c = Col::Ignore;
+                }
+            }
+        }
         let cap = n.min(1 << 20);
         f.ids.reserve(cap);
         f.types.reserve(cap);
@@ -507,6 +532,31 @@ ITEM: ATOMS id radius x y z
         assert_eq!(g.types, vec![1]);
         assert_eq!(g.radii, vec![0.05]);
         assert!(g.velocities.is_none());
+    }
+
+    #[test]
+    fn spins_and_forces_can_be_skipped_unread() {
+        let text = "ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n0 1\n\
+                    ITEM: ATOMS id x y z radius vx vy vz omegax omegay omegaz fx fy fz\n\
+                    1 0.1 0.2 0.3 0.05 1 2 3 4 5 6 7 8 9\n\
+                    2 0.4 0.5 0.6 0.05 -1 -2 -3 -4 -5 -6 x y z\n";
+        assert!(err(text).contains(":11: cannot parse force 'x'"));
+        let full = parse(
+            "dump.txt",
+            text.replace("-6 x y z", "-6 7 8 9").as_bytes(),
+            true,
+        )
+        .unwrap();
+        let part = parse("dump.txt", text.as_bytes(), false).unwrap();
+        assert_eq!(full[0].omegas.as_ref().unwrap()[0], [4.0, 5.0, 6.0]);
+        assert!(part[0].omegas.is_none() && part[0].forces.is_none());
+        assert_eq!(part[0].positions, full[0].positions);
+        assert_eq!(part[0].radii, full[0].radii);
+        assert_eq!(part[0].velocities, full[0].velocities);
+        // the columns are still counted
+        let short = text.replace("-6 x y z", "-6 x y");
+        let e = parse("dump.txt", short.as_bytes(), false).unwrap_err();
+        assert_eq!(e.to_string(), "dump.txt:11: expected 14 columns, found 13");
     }
 
     #[test]
