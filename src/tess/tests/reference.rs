@@ -63,7 +63,12 @@ fn face_list(c: &Cell) -> Vec<(FaceSource, f64)> {
         .filter(|f| f.area > 1e-12)
         .map(|f| (f.source, f.area))
         .collect();
-    v.sort_by(|a, b| format!("{:?}", a.0).cmp(&format!("{:?}", b.0)));
+    // a neighbour may face the cell through two periodic images: then by area
+    v.sort_by(|a, b| {
+        format!("{:?}", a.0)
+            .cmp(&format!("{:?}", b.0))
+            .then(a.1.total_cmp(&b.1))
+    });
     v
 }
 
@@ -215,6 +220,56 @@ fn dilute_slab_with_far_wall() {
     let v = volume_sum(&t);
     assert!((v / (20.0 * 20.0 * 200.0) - 1.0).abs() < 1e-10);
     assert!(t.cells.iter().filter(|c| c.touches_boundary).count() > 100);
+}
+
+#[test]
+fn columns_to_far_walls_match_brute_force() {
+    // two plate-like layers in a tall box: their outer cells are columns up to the far walls,
+    // which take the bounding-box tests of the search
+    let mut rng = Rng(57);
+    let n = 240;
+    let pos: Vec<[f64; 3]> = (0..n)
+        .map(|k| {
+            let z0 = if k % 2 == 0 { 0.0 } else { 20.0 };
+            [
+                rng.range(0.0, 6.0),
+                rng.range(0.0, 6.0),
+                z0 + rng.range(0.0, 2.0),
+            ]
+        })
+        .collect();
+    let rad: Vec<f64> = (0..n)
+        .map(|k| if k % 3 == 0 { 0.45 } else { 0.3 })
+        .collect();
+    let s = Set {
+        pos,
+        rad,
+        lo: [0.0, 0.0, -5.0],
+        hi: [6.0, 6.0, 60.0],
+        periodic: [true, true, false],
+    };
+    let tz = Tessellator::new(&s.input()).unwrap();
+    let mut tall = 0;
+    for i in 0..n {
+        let (a, b) = match (tz.cell(i), brute_cell(&s, i)) {
+            (Some(a), Some(b)) => (a, b),
+            (None, None) => continue,
+            (a, b) => panic!("cell {i}: {} vs {}", a.is_some(), b.is_some()),
+        };
+        let fa = face_list(&a);
+        let fb = face_list(&b);
+        assert_eq!(fa.len(), fb.len(), "cell {i}: {fa:?} vs {fb:?}");
+        for (x, y) in fa.iter().zip(&fb) {
+            assert_eq!(x.0, y.0, "cell {i}");
+            assert!(
+                (x.1 - y.1).abs() < 1e-9 * x.1.max(1.0),
+                "cell {i}: {x:?} vs {y:?}"
+            );
+        }
+        assert!((a.volume() - b.volume()).abs() < 1e-9 * b.volume().max(1.0));
+        tall += (a.volume() > 10.0) as usize;
+    }
+    assert!(tall > 20, "{tall} column cells");
 }
 
 #[test]
