@@ -76,14 +76,23 @@ pub fn deck(state: &RunState, law: &LawMapping) -> Result<String, super::ExportE
     let _ = writeln!(
         t,
         "\nunits si\natom_style sphere\natom_modify map array\nboundary {} {} {}\n\
-         newton off\ncomm_modify vel yes\nread_data data.fivefold\n\
-         reset_timestep {} time {:?}\ntimestep {:?}\n",
+         newton off\ncomm_modify vel yes",
         bnd(0),
         bnd(1),
         bnd(2),
-        w.step,
-        w.time,
-        w.dt
+    );
+    if let Some(grid) = processor_grid(w.domain.periodic) {
+        let _ = writeln!(
+            t,
+            "# MPI ranks split the periodic axes only: a bounded axis spans the room the plates may\n\
+             # move into, and a split there can leave a rank without a grain.\n\
+             processors {grid}"
+        );
+    }
+    let _ = writeln!(
+        t,
+        "read_data data.fivefold\nreset_timestep {} time {:?}\ntimestep {:?}\n",
+        w.step, w.time, w.dt
     );
     let _ = writeln!(
         t,
@@ -417,6 +426,18 @@ pub fn readme(state: &RunState, departures: &[String]) -> String {
     t
 }
 
+/// LAMMPS's `processors` grid for a box with these periodic axes: `*` on the periodic ones and
+/// 1 on the bounded ones, or `None` (LAMMPS's own choice) when no axis is periodic.
+pub fn processor_grid(periodic: [bool; 3]) -> Option<String> {
+    periodic.iter().any(|&p| p).then(|| {
+        periodic
+            .iter()
+            .map(|&p| if p { "*" } else { "1" })
+            .collect::<Vec<_>>()
+            .join(" ")
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use crate::export::export_lammps;
@@ -464,6 +485,20 @@ mod tests {
         assert_eq!(file(&e, "scene.toml"), SMOKE);
         assert!(file(&e, "README.md").contains("mpirun -np N lmp -in in.fivefold"));
         assert!(e.departures.iter().any(|d| d.starts_with("Coulomb cap")));
+    }
+
+    #[test]
+    fn ranks_split_only_the_periodic_axes() {
+        assert_eq!(
+            super::processor_grid([true, true, false]).as_deref(),
+            Some("* * 1")
+        );
+        assert_eq!(
+            super::processor_grid([false, true, false]).as_deref(),
+            Some("1 * 1")
+        );
+        assert_eq!(super::processor_grid([false; 3]), None);
+        assert_eq!(super::processor_grid([true; 3]).as_deref(), Some("* * *"));
     }
 
     #[test]

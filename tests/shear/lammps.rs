@@ -128,6 +128,22 @@ fn smoke_shear_in_lammps_matches_fivefold() {
         }
     }
     lammps.join().unwrap();
+    // Both ranks held grains: the deck splits the periodic axes, not the tall bounded one.
+    let log = std::fs::read_to_string(dir.path().join("log.lammps")).unwrap();
+    let least = log
+        .lines()
+        .filter(|l| l.starts_with("Nlocal:"))
+        .filter_map(|l| {
+            let w: Vec<&str> = l.split_whitespace().collect();
+            w.iter()
+                .position(|&x| x == "min")
+                .and_then(|k| w[k - 1].parse::<f64>().ok())
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        least > 0.0 && least.is_finite(),
+        "a LAMMPS rank held no atom (least Nlocal {least})"
+    );
     let lrows = read_series(&dir.path().join("timeseries.csv")).unwrap();
     assert!(
         lrows
