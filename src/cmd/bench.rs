@@ -508,3 +508,38 @@ fn render_bench(steps: u64) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The copies are exact: k³ times the grains, the box k times longer on each axis, and
+    /// every contact of the base found again in each copy (across the copies' faces too); the
+    /// velocities are fresh, at the base's r.m.s.
+    #[test]
+    fn a_box_of_copies_has_the_base_contacts_in_every_copy() {
+        let base = compressed_box(600).unwrap();
+        let k = 2;
+        let w = tiled(&base, k);
+        assert_eq!(w.n_free, 8 * base.n_free);
+        assert_eq!(w.domain.length(), base.domain.length() * 2.0);
+        assert!(base.last_contacts > base.n_free, "a dense base");
+        assert_eq!(w.last_contacts, 8 * base.last_contacts);
+        let rms = |w: &World| {
+            (w.vel[..w.n_free]
+                .iter()
+                .map(|v| v.length_squared())
+                .sum::<f64>()
+                / w.n_free as f64)
+                .sqrt()
+        };
+        let (a, b) = (rms(&base), rms(&w));
+        assert!((b / a - 1.0).abs() < 0.1, "r.m.s. {a} against {b}");
+        assert_ne!(w.vel[0], base.vel[0], "fresh velocities");
+        // The size rule: 1e6 grains are 4³ copies of 15,625.
+        let k = (1..)
+            .find(|&k: &usize| 1_000_000usize.div_ceil(k * k * k) <= MAX_BUILT_BOX)
+            .unwrap();
+        assert_eq!((k, 1_000_000 / (k * k * k)), (4, 15_625));
+    }
+}
