@@ -88,7 +88,11 @@ pub fn random_sequential(
         dims[1] as f64 / len.y,
         dims[2] as f64 / len.z,
     );
-    let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    // Flat linked cells: `head[c]` is 1 + the last sphere placed in cell c (0: empty), `next[g]`
+    // the sphere placed before g in its cell (no allocation per cell, so a large grid stays
+    // cheap to walk).
+    let mut head: Vec<u32> = vec![0; dims[0] * dims[1] * dims[2]];
+    let mut next: Vec<u32> = vec![0; n];
     let cell_of = |p: DVec3| -> [isize; 3] {
         std::array::from_fn(|k| {
             (((p[k] - lo[k]) * inv[k]).floor() as isize).clamp(0, dims[k] as isize - 1)
@@ -140,13 +144,15 @@ pub fn random_sequential(
                             }
                             idx[k] = v as usize;
                         }
-                        for &o in &cells[idx[0] + dims[0] * (idx[1] + dims[1] * idx[2])] {
-                            let o = o as usize;
-                            let reach = r + radii[o];
-                            if domain.delta(p, pos[o]).length_squared() < reach * reach {
+                        let mut o = head[idx[0] + dims[0] * (idx[1] + dims[1] * idx[2])];
+                        while o != 0 {
+                            let g = o as usize - 1;
+                            let reach = r + radii[g];
+                            if domain.delta(p, pos[g]).length_squared() < reach * reach {
                                 clear = false;
                                 break 'search;
                             }
+                            o = next[g];
                         }
                     }
                 }
@@ -154,8 +160,10 @@ pub fn random_sequential(
             if clear {
                 pos[g] = p;
                 let c = cell_of(p);
-                cells[c[0] as usize + dims[0] * (c[1] as usize + dims[1] * c[2] as usize)]
-                    .push(g as u32);
+                let cell =
+                    &mut head[c[0] as usize + dims[0] * (c[1] as usize + dims[1] * c[2] as usize)];
+                next[g] = *cell;
+                *cell = g as u32 + 1;
                 placed_solid += super::material::sphere_volume(r);
                 ok = true;
                 break;
