@@ -1,11 +1,12 @@
 //! The pair loop's fast path: one block's pairs, the touching ones evaluated [`LANES`] at a
 //! time by [`contact_lanes`], for frictional scenes with the energy ledger off.
 //!
-//! A block is walked in three passes over each batch: a scalar screen that keeps the touching
-//! pairs and copies their inputs into lanes (and forgets the springs of pairs that opened), the
-//! lane-wise law, and a scalar pass that adds the results into the block's slots in pair
-//! order, row sums flushed where the row changes. The sums are thus done in the order of the
-//! scalar loop, so forces, springs and trajectories are bitwise those of the scalar path.
+//! A block is walked in chunks of [`CHUNK`] listed pairs, each in four passes: a branch-free
+//! screen that keeps the touching pairs (and forgets the springs of pairs that opened), a
+//! gather of their inputs into lanes, the lane-wise law, and a scalar pass that adds the
+//! results into the block's slots in pair order, row sums flushed where the row changes. The
+//! sums are thus done in the order of the scalar loop, so forces, springs and trajectories are
+//! bitwise those of the scalar path.
 
 use super::forces::ChunkStats;
 use super::kinds::ParamSource;
