@@ -142,13 +142,19 @@ fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Re
 /// Rescales grain velocities to r.m.s. `v` (keeps a shaken box shaken).
 fn thermostat(w: &mut World, v: f64) {
     let n = w.n_free;
-    let rms = ((0..n).map(|i| w.vel[i].length_squared()).sum::<f64>() / n as f64).sqrt();
+    let rms = rms_speed(w);
     if rms > 0.0 {
         let f = v / rms;
         for i in 0..n {
             w.vel[i] *= f;
         }
     }
+}
+
+/// R.m.s. speed of the grains.
+fn rms_speed(w: &World) -> f64 {
+    let n = w.n_free;
+    ((0..n).map(|i| w.vel[i].length_squared()).sum::<f64>() / n as f64).sqrt()
 }
 
 /// Largest box built by compression; bigger boxes are copies of one of at most this size.
@@ -160,9 +166,7 @@ const MAX_BUILT_BOX: usize = 25_000;
 /// N and short (the copies are exact, the box being periodic on every axis). Returns the box and
 /// how it was made.
 pub fn dense_box(grains: usize) -> Result<(World, String)> {
-    let k = (1..)
-        .find(|&k: &usize| grains.div_ceil(k * k * k) <= MAX_BUILT_BOX)
-        .unwrap_or(1);
+    let k = copies_per_axis(grains);
     let base_grains = (grains as f64 / (k * k * k) as f64).round().max(1.0) as usize;
     let t = Instant::now();
     let base = compressed_box(base_grains)?;
@@ -181,6 +185,13 @@ pub fn dense_box(grains: usize) -> Result<(World, String)> {
     ))
 }
 
+/// The fewest copies per axis k such that a box of `grains / k³` grains can be compressed.
+fn copies_per_axis(grains: usize) -> usize {
+    (1..)
+        .find(|&k: &usize| grains.div_ceil(k * k * k) <= MAX_BUILT_BOX)
+        .unwrap_or(1)
+}
+
 /// `k³` copies of the periodic box `base`, side by side (tangential springs start empty). The
 /// velocities are drawn afresh (Gaussian, the base's r.m.s.), so that the copies do not move
 /// alike and the fastest grain, which sets how often the neighbour list is rebuilt, is the
@@ -194,13 +205,8 @@ fn tiled(base: &World, k: usize) -> World {
     };
     let mut w = World::new(domain, base.material, base.dt, base.nlist.skin);
     w.rayleigh_time = base.rayleigh_time;
-    let n = base.n_free.max(1) as f64;
-    let rms = (base.vel[..base.n_free]
-        .iter()
-        .map(|v| v.length_squared())
-        .sum::<f64>()
-        / (3.0 * n))
-        .sqrt();
+    // Per component: the r.m.s. speed over √3.
+    let rms = rms_speed(base) / 3f64.sqrt();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
     for c in 0..k * k * k {
         let shift = DVec3::new((c % k) as f64, ((c / k) % k) as f64, (c / (k * k)) as f64) * l;
@@ -525,21 +531,11 @@ mod tests {
         assert_eq!(w.domain.length(), base.domain.length() * 2.0);
         assert!(base.last_contacts > base.n_free, "a dense base");
         assert_eq!(w.last_contacts, 8 * base.last_contacts);
-        let rms = |w: &World| {
-            (w.vel[..w.n_free]
-                .iter()
-                .map(|v| v.length_squared())
-                .sum::<f64>()
-                / w.n_free as f64)
-                .sqrt()
-        };
-        let (a, b) = (rms(&base), rms(&w));
+        let (a, b) = (rms_speed(&base), rms_speed(&w));
         assert!((b / a - 1.0).abs() < 0.1, "r.m.s. {a} against {b}");
         assert_ne!(w.vel[0], base.vel[0], "fresh velocities");
         // The size rule: 1e6 grains are 4³ copies of 15,625.
-        let k = (1..)
-            .find(|&k: &usize| 1_000_000usize.div_ceil(k * k * k) <= MAX_BUILT_BOX)
-            .unwrap();
+        let k = copies_per_axis(1_000_000);
         assert_eq!((k, 1_000_000 / (k * k * k)), (4, 15_625));
     }
 }

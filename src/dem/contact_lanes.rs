@@ -10,6 +10,7 @@
 //! so that the compiler turns each operation into vector instructions of whatever width the
 //! target has (AVX2, AVX-512, or SSE2 for a portable build).
 
+use glam::DVec3;
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// Pairs evaluated together.
@@ -130,6 +131,18 @@ impl V3 {
             y: self.z * o.x - o.z * self.x,
             z: self.x * o.y - o.x * self.y,
         }
+    }
+    /// Lane `l` as a vector.
+    #[inline(always)]
+    pub fn lane(&self, l: usize) -> DVec3 {
+        DVec3::new(self.x.0[l], self.y.0[l], self.z.0[l])
+    }
+    /// Sets lane `l` to `v`.
+    #[inline(always)]
+    pub fn set_lane(&mut self, l: usize, v: DVec3) {
+        self.x.0[l] = v.x;
+        self.y.0[l] = v.y;
+        self.z.0[l] = v.z;
     }
     #[inline(always)]
     pub fn select(m: Mask, a: V3, b: V3) -> V3 {
@@ -260,7 +273,6 @@ mod tests {
     use super::*;
     use crate::dem::contact::{PairParams, contact_arm, contact_force, pair_params};
     use crate::dem::material::{Material, sphere_mass};
-    use glam::DVec3;
     use rand::{Rng, SeedableRng};
 
     /// One pair through the scalar path, as the pair loop does it.
@@ -304,18 +316,8 @@ mod tests {
         }
     }
 
-    fn put(v: &mut V3, l: usize, x: DVec3) {
-        v.x.0[l] = x.x;
-        v.y.0[l] = x.y;
-        v.z.0[l] = x.z;
-    }
-
-    fn get(v: &V3, l: usize) -> DVec3 {
-        DVec3::new(v.x.0[l], v.y.0[l], v.z.0[l])
-    }
-
     fn dir_of(p: &PairLanes, l: usize) -> DVec3 {
-        let d = get(&p.d, l);
+        let d = p.d.lane(l);
         d * (1.0 / d.length_squared().sqrt())
     }
 
@@ -370,15 +372,15 @@ mod tests {
                 };
                 let (mi, mj) = (sphere_mass(ri, &m), sphere_mass(rj, &m));
                 let pp = pair_params(ri, rj, mi, mj, &m, &m);
-                put(&mut p.d, l, d);
+                p.d.set_lane(l, d);
                 p.dist2.0[l] = d.length_squared();
                 p.ri.0[l] = ri;
                 p.rj.0[l] = rj;
-                put(&mut p.vi, l, v[0]);
-                put(&mut p.vj, l, v[1]);
-                put(&mut p.wi, l, v[2]);
-                put(&mut p.wj, l, v[3]);
-                put(&mut p.spring, l, spring);
+                p.vi.set_lane(l, v[0]);
+                p.vj.set_lane(l, v[1]);
+                p.wi.set_lane(l, v[2]);
+                p.wj.set_lane(l, v[3]);
+                p.spring.set_lane(l, spring);
                 p.kn.0[l] = pp.kn;
                 p.kt.0[l] = pp.kt;
                 p.eta_n.0[l] = pp.eta_n;
@@ -388,19 +390,15 @@ mod tests {
             }
             let got = contact_lanes(&p, dt);
             for (l, w) in want.iter().enumerate() {
-                assert_eq!(bits(get(&got.f, l)), bits(w.f), "force, lane {l}");
-                assert_eq!(bits(get(&got.ti, l)), bits(w.ti), "torque i, lane {l}");
-                assert_eq!(bits(get(&got.tj, l)), bits(w.tj), "torque j, lane {l}");
-                assert_eq!(
-                    bits(get(&got.spring, l)),
-                    bits(w.spring),
-                    "spring, lane {l}"
-                );
+                assert_eq!(bits(got.f.lane(l)), bits(w.f), "force, lane {l}");
+                assert_eq!(bits(got.ti.lane(l)), bits(w.ti), "torque i, lane {l}");
+                assert_eq!(bits(got.tj.lane(l)), bits(w.tj), "torque j, lane {l}");
+                assert_eq!(bits(got.spring.lane(l)), bits(w.spring), "spring, lane {l}");
                 assert_eq!(got.overlap.0[l].to_bits(), w.overlap.to_bits());
                 seen[0] += !w.sliding as usize;
                 seen[1] += w.sliding as usize;
                 seen[2] += (w.normal == 0.0) as usize;
-                let s0 = get(&p.spring, l);
+                let s0 = p.spring.lane(l);
                 if s0 == DVec3::ZERO {
                     seen[6] += 1;
                 } else {

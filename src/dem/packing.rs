@@ -130,31 +130,27 @@ pub fn random_sequential(
             let c = cell_of(p);
             let mut clear = true;
             'search: for d in STENCIL {
-                {
-                    {
-                        let mut idx = [0usize; 3];
-                        for k in 0..3 {
-                            let mut v = c[k] + d[k];
-                            let m = dims[k] as isize;
-                            if v < 0 || v >= m {
-                                if !domain.periodic[k] {
-                                    continue;
-                                }
-                                v = v.rem_euclid(m);
-                            }
-                            idx[k] = v as usize;
+                let mut idx = [0usize; 3];
+                for k in 0..3 {
+                    let mut v = c[k] + d[k];
+                    let m = dims[k] as isize;
+                    if v < 0 || v >= m {
+                        if !domain.periodic[k] {
+                            continue;
                         }
-                        let mut o = head[idx[0] + dims[0] * (idx[1] + dims[1] * idx[2])];
-                        while o != 0 {
-                            let g = o as usize - 1;
-                            let reach = r + radii[g];
-                            if domain.delta(p, pos[g]).length_squared() < reach * reach {
-                                clear = false;
-                                break 'search;
-                            }
-                            o = next[g];
-                        }
+                        v = v.rem_euclid(m);
                     }
+                    idx[k] = v as usize;
+                }
+                let mut o = head[idx[0] + dims[0] * (idx[1] + dims[1] * idx[2])];
+                while o != 0 {
+                    let g = o as usize - 1;
+                    let reach = r + radii[g];
+                    if domain.delta(p, pos[g]).length_squared() < reach * reach {
+                        clear = false;
+                        break 'search;
+                    }
+                    o = next[g];
                 }
             }
             if clear {

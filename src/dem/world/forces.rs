@@ -109,14 +109,8 @@ impl World {
         let local_j = &plan.local_j;
         let lanes =
             (!LEDGER && self.tangential && self.kernel == PairKernel::Lanes).then(|| LaneInputs {
-                shifts: ctx.shifts,
-                pos: ctx.pos,
-                vel: ctx.vel,
-                omega: ctx.omega,
-                radius: ctx.radius,
-                dt: ctx.dt,
+                ctx: &ctx,
                 pairs,
-                rows,
                 local_j,
                 params,
             });
@@ -146,7 +140,7 @@ impl World {
                     touch,
                     spr,
                 };
-                return block_lanes(inp, &mut out, (a, e), k0);
+                return block_lanes(inp, &mut out, a, (k0, rows[e] as usize));
             }
             acc.fill([DVec3::ZERO; 2]);
             let mut st = ChunkStats::default();
@@ -414,13 +408,14 @@ struct Side {
     radius: f64,
 }
 
-struct PairContext<'a> {
-    shifts: &'a [DVec3],
-    pos: &'a [DVec3],
-    vel: &'a [DVec3],
-    omega: &'a [DVec3],
-    radius: &'a [f64],
-    dt: f64,
+/// The spheres' state the pair loops read.
+pub(super) struct PairContext<'a> {
+    pub shifts: &'a [DVec3],
+    pub pos: &'a [DVec3],
+    pub vel: &'a [DVec3],
+    pub omega: &'a [DVec3],
+    pub radius: &'a [f64],
+    pub dt: f64,
 }
 
 impl PairContext<'_> {

@@ -8,22 +8,17 @@
 //! sums are thus done in the order of the scalar loop, so forces, springs and trajectories are
 //! bitwise those of the scalar path.
 
-use super::forces::ChunkStats;
+use super::forces::{ChunkStats, PairContext};
 use super::kinds::ParamSource;
-use crate::dem::contact_lanes::{LANES, LaneOut, PairLanes, V3, contact_lanes};
+use crate::dem::contact_lanes::{LANES, LaneOut, PairLanes, contact_lanes};
 use crate::dem::neighbor::{NO_SHIFT, Pair};
 use glam::DVec3;
 
-/// What one block's fast path reads.
+/// What one block's fast path reads: the spheres' state (the scalar loop's context), the pair
+/// list and each pair's slot for j, and the contact constants.
 pub(super) struct LaneInputs<'a> {
-    pub shifts: &'a [DVec3],
-    pub pos: &'a [DVec3],
-    pub vel: &'a [DVec3],
-    pub omega: &'a [DVec3],
-    pub radius: &'a [f64],
-    pub dt: f64,
+    pub ctx: &'a PairContext<'a>,
     pub pairs: &'a [Pair],
-    pub rows: &'a [u32],
     pub local_j: &'a [u32],
     pub params: ParamSource<'a>,
 }
@@ -40,18 +35,6 @@ pub(super) struct LaneOutputs<'a> {
 /// Pairs screened at a time; their contacts fill at most `CHUNK / LANES` batches.
 const CHUNK: usize = 64;
 const BATCHES: usize = CHUNK / LANES;
-
-#[inline(always)]
-fn put(v: &mut V3, l: usize, x: DVec3) {
-    v.x.0[l] = x.x;
-    v.y.0[l] = x.y;
-    v.z.0[l] = x.z;
-}
-
-#[inline(always)]
-fn get(v: &V3, l: usize) -> DVec3 {
-    DVec3::new(v.x.0[l], v.y.0[l], v.z.0[l])
-}
 
 /// The running row sum and the block's statistics, carried across chunks.
 struct Adder {
@@ -93,7 +76,7 @@ impl Adder {
             };
             self.row = row;
             self.slot = row as usize - first_row;
-            let f = get(&res.f, l);
+            let f = res.f.lane(l);
             let overlap = res.overlap.0[l];
             let b = &c.lanes[m / LANES];
             let r_min = b.ri.0[l].min(b.rj.0[l]);
@@ -102,12 +85,12 @@ impl Adder {
                 self.st.worst_pair = c.g[m] as usize;
             }
             self.fi = base_f + f;
-            self.ti = base_t + get(&res.ti, l);
+            self.ti = base_t + res.ti.lane(l);
             let (lj, k) = (c.lj[m] as usize, c.g[m] as usize - k0);
             out.acc[lj][0] -= f;
-            out.acc[lj][1] += get(&res.tj, l);
+            out.acc[lj][1] += res.tj.lane(l);
             out.pf[k] = f;
-            out.spr[k] = get(&res.spring, l);
+            out.spr[k] = res.spring.lane(l);
         }
         self.st.contacts += count;
     }
@@ -124,15 +107,15 @@ struct Contacts {
     results: [LaneOut; BATCHES],
 }
 
-/// Rows `[a, e)` of the half list (a block), its first pair at list index `k0`.
+/// One block: its pairs `g_lo..g_hi` of the list, its first row `a` (its first own slot).
 pub(super) fn block_lanes(
     inp: &LaneInputs,
     out: &mut LaneOutputs,
-    (a, e): (usize, usize),
-    k0: usize,
+    a: usize,
+    (g_lo, g_hi): (usize, usize),
 ) -> ChunkStats {
     out.acc.fill([DVec3::ZERO; 2]);
-    let (g_lo, g_hi) = (inp.rows[a] as usize, inp.rows[e] as usize);
+    let k0 = g_lo;
     if g_lo == g_hi {
         return ChunkStats::default();
     }
@@ -161,13 +144,13 @@ pub(super) fn block_lanes(
         let touch = &mut out.touch[g0 - k0..g1 - k0];
         for ((g, pair), t) in (g0..g1).zip(&inp.pairs[g0..g1]).zip(touch) {
             let (i, j) = (pair.i as usize, pair.j as usize);
-            let near = inp.pos[j] - inp.pos[i];
+            let near = inp.ctx.pos[j] - inp.ctx.pos[i];
             let d = if pair.image == NO_SHIFT {
                 near
             } else {
-                near + inp.shifts[pair.image as usize]
+                near + inp.ctx.shifts[pair.image as usize]
             };
-            let rsum = inp.radius[i] + inp.radius[j];
+            let rsum = inp.ctx.radius[i] + inp.ctx.radius[j];
             let dist2 = d.length_squared();
             let touching = dist2 < rsum * rsum;
             if *t != 0 && !touching {
@@ -188,15 +171,15 @@ pub(super) fn block_lanes(
             let (i, j) = (pair.i as usize, pair.j as usize);
             c.row[m] = pair.i;
             c.lj[m] = inp.local_j[g];
-            put(&mut b.d, l, c.d[m]);
+            b.d.set_lane(l, c.d[m]);
             b.dist2.0[l] = c.dist2[m];
-            b.ri.0[l] = inp.radius[i];
-            b.rj.0[l] = inp.radius[j];
-            put(&mut b.vi, l, inp.vel[i]);
-            put(&mut b.vj, l, inp.vel[j]);
-            put(&mut b.wi, l, inp.omega[i]);
-            put(&mut b.wj, l, inp.omega[j]);
-            put(&mut b.spring, l, out.spr[g - k0]);
+            b.ri.0[l] = inp.ctx.radius[i];
+            b.rj.0[l] = inp.ctx.radius[j];
+            b.vi.set_lane(l, inp.ctx.vel[i]);
+            b.vj.set_lane(l, inp.ctx.vel[j]);
+            b.wi.set_lane(l, inp.ctx.omega[i]);
+            b.wj.set_lane(l, inp.ctx.omega[j]);
+            b.spring.set_lane(l, out.spr[g - k0]);
             let p = inp.params.get(i, j, g);
             b.kn.0[l] = p.kn;
             b.kt.0[l] = p.kt;
@@ -206,7 +189,7 @@ pub(super) fn block_lanes(
         }
         // The lanes past `n` hold earlier inputs or zeros: evaluated, never added.
         for (r, b) in c.results.iter_mut().zip(&c.lanes).take(n.div_ceil(LANES)) {
-            *r = contact_lanes(b, inp.dt);
+            *r = contact_lanes(b, inp.ctx.dt);
         }
         adder.add(out, (a, k0), &c, n);
         g0 = g1;
