@@ -6,9 +6,10 @@
 //! The packings differ by the friction μ during compaction (μ = 0 gives random close packing,
 //! high μ random loose packing): the engine makes them with the run's own compaction stage.
 
-use super::grain::{FieldOptions, grain_fields, tessellation};
+use super::grain::{grain_fields, tessellation};
 use super::plot::{self, Curve, Panel};
-use super::stats::{mean, sd};
+use super::report::pools::bulk_of;
+use super::stats::{mean, moments, sd};
 use super::{AnalysisOptions, Report};
 use crate::io::table::{self, TableError};
 use crate::snapshot::Snapshot;
@@ -37,11 +38,11 @@ pub struct StaticPacking {
     pub compaction_steps: u64,
 }
 
-/// Grains more than `exclusion` mean diameters from both plates, with a cell.
-fn bulk(z: &[f64], lffs: &[f64], height: f64, d: f64, exclusion: f64) -> Vec<usize> {
-    (0..z.len())
-        .filter(|&k| z[k] >= exclusion * d && z[k] <= height - exclusion * d && lffs[k].is_finite())
-        .collect()
+impl StaticPacking {
+    /// Standard error of a bulk mean whose spread is `sd`.
+    pub fn se(&self, sd: f64) -> f64 {
+        sd / (self.bulk_grains.max(1) as f64).sqrt()
+    }
 }
 
 /// The bulk of a packing `s`, with the analysis' settings `opts`.
@@ -51,27 +52,18 @@ pub fn measure(
     compaction_steps: u64,
     opts: &AnalysisOptions,
 ) -> anyhow::Result<StaticPacking> {
-    let field_opts = FieldOptions {
-        bin_width: opts.bin_width,
-        neighbours: opts.neighbours,
-        filters: opts.filters,
-    };
-    let g = grain_fields(s, &field_opts)?;
+    let g = grain_fields(s, &opts.field_options())?;
     // Unfiltered, only the LFFS is wanted: one more tessellation, not all the fields again.
     let raw_lffs: Vec<f64> = tessellation(s, &Filters::NONE)?.cells[..s.n_free]
         .iter()
         .map(|c| if c.empty { f64::NAN } else { c.lffs })
         .collect();
-    let slab = g
-        .slab
-        .ok_or_else(|| anyhow::anyhow!("step {}: a packing needs its two plates", s.step))?;
-    let b = bulk(
-        &g.z,
-        &g.lffs,
-        slab.height(),
-        slab.d_mean,
-        opts.wall_exclusion,
+    anyhow::ensure!(
+        g.slab.is_some(),
+        "step {}: a packing needs its two plates",
+        s.step
     );
+    let b = bulk_of(&g, opts.wall_exclusion);
     anyhow::ensure!(!b.is_empty(), "step {}: no bulk grains", s.step);
     let pick =
         |v: &[f64]| -> Vec<f64> { b.iter().map(|&k| v[k]).filter(|x| x.is_finite()).collect() };
@@ -82,15 +74,16 @@ pub fn measure(
         cells += v / g.phi[k];
     }
     let z: Vec<f64> = b.iter().map(|&k| g.coordination[k] as f64).collect();
+    let (filtered, unfiltered) = (moments(&pick(&g.lffs)), moments(&pick(&raw_lffs)));
     Ok(StaticPacking {
         friction,
         bulk_grains: b.len() as u64,
         phi_local_mean: mean(&pick(&g.phi)),
         phi_bulk: solid / cells,
-        lffs_mean: mean(&pick(&g.lffs)),
-        lffs_sd: sd(&pick(&g.lffs)),
-        lffs_unfiltered_mean: mean(&pick(&raw_lffs)),
-        lffs_unfiltered_sd: sd(&pick(&raw_lffs)),
+        lffs_mean: filtered.mean,
+        lffs_sd: filtered.sd,
+        lffs_unfiltered_mean: unfiltered.mean,
+        lffs_unfiltered_sd: unfiltered.sd,
         coordination: mean(&z),
         compaction_steps,
     })
@@ -159,10 +152,9 @@ pub fn lffs_at(packings: &[StaticPacking], phi: f64) -> Option<(f64, f64)> {
             } else {
                 0.0
             };
-            let se = |p: &StaticPacking| p.lffs_sd / (p.bulk_grains.max(1) as f64).sqrt();
             (
                 a.lffs_mean + t * (b.lffs_mean - a.lffs_mean),
-                se(a) + t * (se(b) - se(a)),
+                a.se(a.lffs_sd) + t * (b.se(b.lffs_sd) - a.se(a.lffs_sd)),
             )
         })
     })
@@ -172,11 +164,7 @@ pub fn lffs_at(packings: &[StaticPacking], phi: f64) -> Option<(f64, f64)> {
 pub fn rises_with_phi(packings: &[StaticPacking]) -> f64 {
     let x: Vec<f64> = packings.iter().map(|p| p.phi_local_mean).collect();
     let y: Vec<f64> = packings.iter().map(|p| p.lffs_mean).collect();
-    let (rx, ry) = (
-        super::bootstrap::finite_ranks(&x),
-        super::bootstrap::finite_ranks(&y),
-    );
-    super::stats::pearson(&rx, &ry)
+    super::stats::spearman(&x, &y)
 }
 
 /// The table, the figure and the markdown of the packings, with the sheared steady state when
@@ -197,22 +185,14 @@ pub fn write(
             name: "static, filtered (1 % area, 5 % edge)".into(),
             x: x.clone(),
             y: p.iter().map(|q| q.lffs_mean).collect(),
-            err: Some(
-                p.iter()
-                    .map(|q| q.lffs_sd / (q.bulk_grains as f64).sqrt())
-                    .collect(),
-            ),
+            err: Some(p.iter().map(|q| q.se(q.lffs_sd)).collect()),
             points: true,
         },
         Curve {
             name: "static, unfiltered".into(),
             x,
             y: p.iter().map(|q| q.lffs_unfiltered_mean).collect(),
-            err: Some(
-                p.iter()
-                    .map(|q| q.lffs_unfiltered_sd / (q.bulk_grains as f64).sqrt())
-                    .collect(),
-            ),
+            err: Some(p.iter().map(|q| q.se(q.lffs_unfiltered_sd)).collect()),
             points: true,
         },
     ];

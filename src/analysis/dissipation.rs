@@ -53,13 +53,12 @@ pub fn measure(rows: &[EnergyRow], from_strain: f64) -> Option<Measured> {
             (d > 0.0).then(|| bal.weak / d)
         })
         .collect();
-    if shares.len() < 2 {
+    // The t quantile is for BLOCKS − 1 degrees of freedom: every block must have dissipated.
+    if shares.len() < BLOCKS {
         return None;
     }
-    let m = shares.iter().sum::<f64>() / shares.len() as f64;
-    let sd =
-        (shares.iter().map(|s| (s - m).powi(2)).sum::<f64>() / (shares.len() - 1) as f64).sqrt();
-    let half = T_975_9 * sd / (shares.len() as f64).sqrt();
+    let m = super::stats::mean(&shares);
+    let half = T_975_9 * super::stats::sem(&shares);
     let d = whole.weak + whole.strong;
     Some(Measured {
         weak_share: if d > 0.0 { whole.weak / d } else { f64::NAN },
@@ -125,7 +124,7 @@ pub fn claim(weak_count_share: f64, weak_shear_share: f64, m: &Measured, estimat
     super::claims::claim_4b(verdict, measured, why)
 }
 
-/// `energy_balance.csv` (one row per energy row: the balance from the stretch's start) and,
+/// `energy_balance.csv` (one row per energy row of the stretch: the balance from its start) and,
 /// when asked, `energy_balance.png`.
 pub fn write(
     rows: &[EnergyRow],
@@ -153,7 +152,10 @@ pub fn write(
         "residual",
     ]);
     let mut curves = (vec![], vec![], vec![], vec![], vec![]);
-    for r in &rows[start..] {
+    for r in rows[start..]
+        .iter()
+        .take_while(|r| r.step <= m.balance.to_step)
+    {
         let Some(b) = balance(&rows[start], r) else {
             continue;
         };

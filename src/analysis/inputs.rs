@@ -13,7 +13,6 @@ use crate::io::dump::DumpFrame;
 use crate::io::roles::{TypeRoles, decide_roles};
 use crate::observe::{SeriesRow, read_series};
 use crate::snapshot::Snapshot;
-use anyhow::Context;
 use std::path::{Path, PathBuf};
 
 /// The snapshots of all inputs in step order, the time-series rows, and for every input read
@@ -64,9 +63,7 @@ pub fn dump_material(dir: Option<&Path>) -> anyhow::Result<(Material, String)> {
     if let Some(dir) = dir {
         let p = dir.join("scene.toml");
         if p.exists() {
-            let text = std::fs::read_to_string(&p)
-                .with_context(|| format!("{}: cannot read", p.display()))?;
-            let scene = crate::scene::Scene::parse(&text, &p.display().to_string())?;
+            let scene = crate::scene::Scene::load(&p)?;
             return Ok((scene.material(), format!("material from {}", p.display())));
         }
     }

@@ -72,6 +72,17 @@ pub struct AnalysisOptions {
     pub figures: bool,
 }
 
+impl AnalysisOptions {
+    /// The per-grain field settings these options imply.
+    pub fn field_options(&self) -> grain::FieldOptions {
+        grain::FieldOptions {
+            bin_width: self.bin_width,
+            neighbours: self.neighbours,
+            filters: self.filters,
+        }
+    }
+}
+
 impl Default for AnalysisOptions {
     fn default() -> Self {
         AnalysisOptions {

@@ -21,10 +21,6 @@ pub struct Split {
 }
 
 impl Split {
-    pub fn total(&self) -> f64 {
-        self.strong + self.weak
-    }
-
     fn add(&mut self, strong: bool, e: f64) {
         if strong {
             self.strong += e;
@@ -46,8 +42,6 @@ impl Split {
 pub struct EnergyLedger {
     /// Step at which it started (its totals count from there).
     pub since_step: u64,
-    /// Steps accumulated.
-    pub steps: u64,
     /// Work the plates did on the grains.
     pub plate_work: f64,
     /// Normal damping (with what the no-attraction clamp removes).

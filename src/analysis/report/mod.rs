@@ -7,7 +7,7 @@
 
 mod figures;
 mod markdown;
-mod pools;
+pub(crate) mod pools;
 mod steady;
 mod tables;
 

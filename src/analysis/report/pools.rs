@@ -5,7 +5,7 @@
 use super::{DYNAMIC_FIELDS, LffsBin};
 use crate::analysis::AnalysisOptions;
 use crate::analysis::claims::{self, FieldCorrelation};
-use crate::analysis::grain::{FieldOptions, GrainFields, grain_fields};
+use crate::analysis::grain::{GrainFields, grain_fields};
 use crate::analysis::network::{NetworkStats, Networks, networks};
 use crate::analysis::profile::{self, FieldDef, PROFILE_FIELDS, Profile, profiles};
 use crate::analysis::series::{SnapshotRow, row_of};
@@ -28,11 +28,7 @@ impl PerSnapshot {
         strains: &[f64],
         opts: &AnalysisOptions,
     ) -> anyhow::Result<PerSnapshot> {
-        let field_opts = FieldOptions {
-            bin_width: opts.bin_width,
-            neighbours: opts.neighbours,
-            filters: opts.filters,
-        };
+        let field_opts = opts.field_options();
         let mut per = PerSnapshot {
             fields: Vec::with_capacity(snapshots.len()),
             bulks: Vec::with_capacity(snapshots.len()),
@@ -55,7 +51,7 @@ impl PerSnapshot {
 
 /// Grains with a finite LFFS more than `exclusion` mean diameters from both plates; all
 /// grains with a finite LFFS when none are (or when there are no plates: none).
-fn bulk_of(g: &GrainFields, exclusion: f64) -> Vec<usize> {
+pub(crate) fn bulk_of(g: &GrainFields, exclusion: f64) -> Vec<usize> {
     let Some(slab) = g.slab else {
         return vec![];
     };

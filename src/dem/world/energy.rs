@@ -71,8 +71,8 @@ impl World {
         let plate_work: f64 = self
             .plates
             .iter()
-            .zip(&synced)
-            .map(|(p, v)| plate_step_work(p.force, *v, *v, dt))
+            .zip(moved_at)
+            .map(|(p, a)| plate_step_work(p.force, *a, p.velocity, dt))
             .sum();
         let Some(l) = self.ledger.as_mut() else {
             return;
@@ -83,7 +83,6 @@ impl World {
         l.totals.planes += planes.0;
         l.totals.stiffening += planes.1;
         l.totals.plate_work += plate_work;
-        l.totals.steps += 1;
     }
 
     /// What the grain–plane contacts dissipated at this step (static planes do no work), and
