@@ -3,7 +3,6 @@
 //! struct through serde) and the steady state of a sheared series.
 
 use crate::dem::World;
-use crate::dem::material::sphere_volume;
 use crate::io::Csv;
 use crate::io::table::{self, TableError};
 use serde::{Deserialize, Serialize};
@@ -116,19 +115,11 @@ pub fn observe(world: &World, servo_plate: Option<usize>) -> (f64, f64, f64, f64
             let p = top.normal_stress(area);
             // Grains drag the top plate back (−y) while it moves +y: τ = −F_y / A.
             let tau = -top.force.y / area;
-            let solid: f64 = world.radius[..world.n_free]
-                .iter()
-                .map(|&r| sphere_volume(r))
-                .sum();
-            (p, tau, height, solid / (area * height))
+            (p, tau, height, world.solid_volume() / (area * height))
         }
         _ => {
             let l = world.domain.length();
-            let solid: f64 = world.radius[..world.n_free]
-                .iter()
-                .map(|&r| sphere_volume(r))
-                .sum();
-            (0.0, 0.0, l.z, solid / (l.x * l.y * l.z))
+            (0.0, 0.0, l.z, world.solid_volume() / (l.x * l.y * l.z))
         }
     }
 }

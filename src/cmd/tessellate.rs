@@ -2,7 +2,7 @@
 
 use crate::io::dump::DumpFrame;
 use crate::io::roles::{TypeRoles, decide_roles};
-use crate::tess::{Filters, TessInput, summarize, tessellate, write_cells_csv};
+use crate::tess::{Filters, TessInput, Tessellation, summarize, tessellate, write_cells_csv};
 use anyhow::{Context, Result, bail};
 use std::path::PathBuf;
 
@@ -79,9 +79,9 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
     };
     let bar = indicatif::ProgressBar::new(frames.len() as u64);
     for f in &frames {
-        let line = tessellate_frame(a, f, &roles, &filters, &mut summary)?;
+        let (line, t) = tessellate_frame(a, f, &roles, &filters, &mut summary)?;
         if a.vtk {
-            let file = write_cells_vtp(a, f)?;
+            let file = write_cells_vtp(a, f, &roles, &t)?;
             // A dump has no simulated time: the collection's time is the timestep.
             cells_pvd.push(f.timestep as f64, &file);
             cells_pvd.write()?;
@@ -106,14 +106,14 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
 }
 
 /// Tessellates one frame, writes its `cells.<timestep>.csv`, adds its row to `summary` and
-/// returns its summary line.
+/// returns its summary line with the cells.
 fn tessellate_frame(
     a: &TessellateArgs,
     f: &DumpFrame,
     roles: &TypeRoles,
     filters: &Filters,
     summary: &mut crate::io::Csv,
-) -> Result<String> {
+) -> Result<(String, Tessellation)> {
     let t0 = std::time::Instant::now();
     let input = input_of(f);
     let t = tessellate(&input, filters)
@@ -143,7 +143,7 @@ fn tessellate_frame(
         fr[5],
         wall,
     ]);
-    Ok(format!(
+    let line = format!(
         "timestep {}: {} cells ({} empty, {} at a wall) in {:.1} ms; mean faces {:.3}, LFFS {:.3} ± {:.3}, φ_local {:.3}",
         f.timestep,
         s.cells,
@@ -154,7 +154,8 @@ fn tessellate_frame(
         s.mean_lffs,
         s.sd_lffs,
         s.mean_phi_local
-    ))
+    );
+    Ok((line, t))
 }
 
 /// The input of one dump frame.
@@ -168,23 +169,22 @@ fn input_of(f: &DumpFrame) -> TessInput<'_> {
     }
 }
 
-/// Writes the grains' cells of one frame as polygons (`cells.<timestep>.vtp`; plate spheres of
-/// fivefold's dumps, types 2 and 3, are left out) and returns the file name.
-fn write_cells_vtp(a: &TessellateArgs, f: &DumpFrame) -> Result<String> {
+/// Writes the grains' cells of one frame as polygons (`cells.<timestep>.vtp`, wall and plate
+/// spheres left out by `roles`), with the measures of its tessellation `stats`, and returns the
+/// file name.
+fn write_cells_vtp(
+    a: &TessellateArgs,
+    f: &DumpFrame,
+    roles: &TypeRoles,
+    stats: &Tessellation,
+) -> Result<String> {
     use rayon::prelude::*;
-    let filters = Filters {
-        min_face_area_fraction: a.min_face_area,
-        min_edge_length_fraction: a.min_edge_length,
-    };
     let input = input_of(f);
-    let stats = tessellate(&input, &filters)
-        .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
     let geometry = crate::tess::Tessellator::new(&input)
         .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
-    let has_plates = f.types.iter().any(|&k| k == 2 || k == 3);
     let cells: Vec<_> = (0..f.positions.len())
         .into_par_iter()
-        .filter(|&i| !has_plates || f.types[i] == 1)
+        .filter(|&i| !roles.is_wall(f.types.get(i).copied().unwrap_or(1)))
         .filter_map(|i| geometry.cell(i).map(|c| (c, i)))
         .collect();
     let piece = crate::record::vtk::cells_piece(

@@ -7,7 +7,7 @@
 //! 1e-15, as SPEC §2 asks for a glued sphere; `fix move` drives them and ignores their mass.
 
 use crate::dem::World;
-use crate::dem::material::{damping_alpha, effective_shear, effective_youngs, sphere_volume};
+use crate::dem::material::{damping_alpha, effective_shear, effective_youngs};
 use crate::dem::world::Body;
 use crate::run::RunState;
 use std::fmt::Write as _;
@@ -131,8 +131,8 @@ pub fn export_lammps(state: &RunState) -> Result<LammpsExport, ExportError> {
     check_exportable(state)?;
     let law = law_mapping(&state.world)?;
     let data = data_file(&state.world, &state.scene_file);
-    let deck = super::lammps_deck::deck(state, &law)?;
     let departures = super::lammps_deck::departures(state);
+    let deck = super::lammps_deck::deck(state, &law, &departures);
     let readme = super::lammps_deck::readme(state, &departures);
     Ok(LammpsExport {
         files: vec![
@@ -214,14 +214,6 @@ pub fn data_file(world: &World, scene_file: &str) -> String {
         );
     }
     t
-}
-
-/// Solid volume of the grains, m³ (φ = this / (A h)).
-pub(super) fn solid_volume(world: &World) -> f64 {
-    world.radius[..world.n_free]
-        .iter()
-        .map(|&r| sphere_volume(r))
-        .sum()
 }
 
 #[cfg(test)]

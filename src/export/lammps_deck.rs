@@ -3,7 +3,7 @@
 //! state stands (compaction with its window test, shear to its strain, free runs), the time
 //! series of `timeseries.csv` through `fix print`, dumps and restarts at the scene's intervals.
 
-use super::lammps::{LawMapping, PLATE_DENSITY_FACTOR, solid_volume, z_bounds};
+use super::lammps::{LawMapping, z_bounds};
 use crate::dem::walls::ServoForm;
 use crate::observe::series_header;
 use crate::run::RunState;
@@ -57,7 +57,7 @@ fn plate_indices(state: &RunState) -> Option<(usize, usize)> {
 }
 
 /// The input deck.
-pub fn deck(state: &RunState, law: &LawMapping) -> Result<String, super::ExportError> {
+pub fn deck(state: &RunState, law: &LawMapping, departures: &[String]) -> String {
     let w = &state.world;
     let mut t = String::with_capacity(8192);
     let out = scene_outputs(state);
@@ -69,7 +69,7 @@ pub fn deck(state: &RunState, law: &LawMapping) -> Result<String, super::ExportE
          # Contact law SPEC §2 on pair_style granular; departures:",
         w.step, w.time
     );
-    for d in departures(state) {
+    for d in departures {
         let _ = writeln!(t, "#  - {d}");
     }
     let bnd = |k: usize| if w.domain.periodic[k] { "p" } else { "m" };
@@ -127,7 +127,7 @@ pub fn deck(state: &RunState, law: &LawMapping) -> Result<String, super::ExportE
     }
     let plates = plate_indices(state);
     let area = w.domain.area_normal_to(2);
-    let solid = solid_volume(w);
+    let solid = w.solid_volume();
     let _ = writeln!(t, "\n# Observables (the columns of timeseries.csv)");
     let _ = writeln!(
         t,
@@ -225,8 +225,7 @@ pub fn deck(state: &RunState, law: &LawMapping) -> Result<String, super::ExportE
         t,
         "\nwrite_restart final.restart\nwrite_data final.data\nprint \"fivefold export: done\""
     );
-    let _ = PLATE_DENSITY_FACTOR;
-    Ok(t)
+    t
 }
 
 /// The servo of the top plate `pt` as variables and `fix move`; the bottom `pb` moves linearly.

@@ -403,6 +403,14 @@ impl World {
         self.ledger.map(|l| l.totals)
     }
 
+    /// Solid volume of the free grains, m³.
+    pub fn solid_volume(&self) -> f64 {
+        self.radius[..self.n_free]
+            .iter()
+            .map(|&r| super::material::sphere_volume(r))
+            .sum()
+    }
+
     /// Total momentum of the free grains.
     pub fn momentum(&self) -> DVec3 {
         (0..self.n_free).map(|i| self.mass[i] * self.vel[i]).sum()
