@@ -119,15 +119,14 @@ impl ExplorerApp {
         if clicked.is_some() {
             self.enlarged_plot = clicked;
         }
-        self.enlarged_plot_window(ui.ctx());
+        self.enlarged_plot_window(ui.ctx(), &specs);
     }
 
     /// The enlarged plot, in its own window, with its data's CSV.
-    fn enlarged_plot_window(&mut self, ctx: &egui::Context) {
+    fn enlarged_plot_window(&mut self, ctx: &egui::Context, specs: &[PlotSpec]) {
         let Some(k) = self.enlarged_plot else {
             return;
         };
-        let specs = self.plot_specs(PLOT_POINTS);
         let Some(spec) = specs.get(k) else {
             self.enlarged_plot = None;
             return;
@@ -152,11 +151,12 @@ impl ExplorerApp {
             });
         if save {
             let all = self.plot_specs(usize::MAX);
-            self.status = match all.get(k).map(|s| self.save_plot_csv(s)) {
-                Some(Ok(p)) => format!("saved {}", p.display()),
-                Some(Err(e)) => format!("could not save the plot: {e}"),
-                None => String::new(),
-            };
+            if let Some(r) = all.get(k).map(|s| self.save_plot_csv(s)) {
+                self.status = match r {
+                    Ok(p) => format!("saved {}", p.display()),
+                    Err(e) => format!("could not save the plot: {e}"),
+                };
+            }
         }
         if !open {
             self.enlarged_plot = None;

@@ -29,11 +29,7 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     let ExportTarget::Lammps { input, out } = &a.target;
     let state = load_state(input)?;
     let export = crate::export::export_lammps(&state)?;
-    for (name, text) in &export.files {
-        let p = out.join(name);
-        crate::io::atomic_write(&p, text.as_bytes())
-            .with_context(|| format!("{}: cannot write", p.display()))?;
-    }
+    export.write_to(out).map_err(anyhow::Error::msg)?;
     println!(
         "exported step {} of {} ({} grains, {} plate spheres) to {}: mpirun -np N lmp -in in.fivefold",
         state.world.step,
@@ -57,7 +53,11 @@ pub fn load_state(input: &str) -> Result<crate::run::RunState> {
         return Ok(crate::run::start(&scene, DEFAULT_SCENE_FILE, DEFAULT_SCENE)?.0);
     }
     if path.is_dir() {
-        return Ok(crate::run::resume_dir(path)?.state);
+        let r = crate::run::resume_dir(path)?;
+        if let Some(why) = &r.refused {
+            eprintln!("{why}; exporting {} instead", r.file.display());
+        }
+        return Ok(r.state);
     }
     if path.extension().is_some_and(|e| e == "bin") {
         return Ok(crate::run::resume(path)?);

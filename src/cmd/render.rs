@@ -218,38 +218,31 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     Ok(())
 }
 
-/// Every frame of the dump at `path`, or of the dumps in the folder `path` (an exported
-/// LAMMPS run); the material comes from the folder's `scene.toml` or is the seed's. Returns
-/// the files and render times.
+/// Every frame of the dump at `path`, or of the run folder `path` (an exported LAMMPS run, or
+/// fivefold's own), read as `analyze` reads it: roles detected or given, the material from the
+/// folder's `scene.toml` or the seed's. Returns the files and render times.
 fn render_dump(
     a: &RenderArgs,
     path: &Path,
     renderer: &mut Renderer,
 ) -> Result<Vec<(PathBuf, f64)>> {
-    use crate::analysis::inputs::{dump_files, dump_material};
     let opts = a.view_options();
     let mut times = Vec::new();
-    let (files, dir) = if path.is_dir() {
-        (dump_files(path)?, Some(path))
-    } else {
-        (vec![path.to_path_buf()], path.parent())
-    };
-    let mut frames = Vec::new();
-    for f in &files {
-        frames.extend(crate::io::dump::read_dump(f)?);
-    }
-    if frames.is_empty() {
+    let inputs = crate::analysis::inputs::load_inputs(
+        &[path.to_path_buf()],
+        a.walls.as_ref().map(|w| w.0.as_slice()),
+    )?;
+    if inputs.snapshots.is_empty() {
         bail!("{}: no frames", path.display());
     }
-    let roles = crate::io::roles::decide_roles(&frames, a.walls.as_ref().map(|w| w.0.as_slice()))
-        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-    let (material, source) = dump_material(dir)?;
-    eprintln!("{}: {roles}; {source}", path.display());
+    for (p, roles, source) in &inputs.roles {
+        eprintln!("{}: {roles}; {source}", p.display());
+    }
+    let frames = &inputs.snapshots;
     let b = bar(frames.len() as u64, a.quiet, "frames");
-    for (k, f) in frames.iter().enumerate() {
-        let s = crate::analysis::snapshot_from_dump(f, &material, &roles);
+    for (k, s) in frames.iter().enumerate() {
         let out = a.out.join(format!("frame_{k:05}_step_{:010}.png", s.step));
-        let t = write_frame(renderer, &s, &opts, a.size, &out)?;
+        let t = write_frame(renderer, s, &opts, a.size, &out)?;
         times.push((out, t));
         if let Some(b) = &b {
             b.inc(1);

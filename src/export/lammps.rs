@@ -28,6 +28,18 @@ pub struct LammpsExport {
     pub departures: Vec<String>,
 }
 
+impl LammpsExport {
+    /// Writes the files into `dir` (each atomically); an error names the file.
+    pub fn write_to(&self, dir: &std::path::Path) -> Result<(), String> {
+        for (name, text) in &self.files {
+            let p = dir.join(name);
+            crate::io::atomic_write(&p, text.as_bytes())
+                .map_err(|e| format!("{}: cannot write: {e}", p.display()))?;
+        }
+        Ok(())
+    }
+}
+
 /// The `pair_coeff` numbers that give SPEC §2 in LAMMPS's `pair_style granular`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LawMapping {

@@ -108,8 +108,11 @@ pub fn encode_png_frames(ffmpeg: &Path, frames: &[PathBuf], fps: f64, out: &Path
         })
     };
     let done = child.wait_with_output().context("waiting for ffmpeg")?;
-    if !done.status.success() {
+    // A partial feed can still end in a successful encoding of the frames fed: no video then.
+    if !done.status.success() || fed.is_err() {
         let _ = std::fs::remove_file(&tmp);
+    }
+    if !done.status.success() {
         bail!(
             "ffmpeg could not encode {} ({}): {}",
             out.display(),

@@ -77,10 +77,7 @@ fn run_fivefold(mut s: RunState, steps: u64) -> Vec<Sample> {
 
 /// The exported deck run by LAMMPS on one rank; its per-step dumps read back.
 fn run_lammps(lmp: &Path, s: &RunState, dir: &Path) -> Vec<Sample> {
-    let export = export_lammps(s).unwrap();
-    for (name, text) in &export.files {
-        std::fs::write(dir.join(name), text).unwrap();
-    }
+    export_lammps(s).unwrap().write_to(dir).unwrap();
     let out = std::process::Command::new(lmp)
         .args(["-in", "in.fivefold", "-log", "none", "-screen", "none"])
         .current_dir(dir)

@@ -161,6 +161,7 @@ fn the_strong_network_shows_in_a_default_frame() {
 }
 
 /// `run --frames-every` beside `--rerun`: both the pictures and the recording are written.
+#[cfg(feature = "rerun")]
 #[test]
 fn frames_and_a_rerun_recording_come_from_one_run() {
     let dir = tempfile::tempdir().unwrap();

@@ -22,9 +22,7 @@ fn compacted() -> RunState {
 }
 
 fn write_export(state: &RunState, dir: &Path) {
-    for (name, text) in &export_lammps(state).unwrap().files {
-        std::fs::write(dir.join(name), text).unwrap();
-    }
+    export_lammps(state).unwrap().write_to(dir).unwrap();
 }
 
 fn run_lammps(dir: &Path, ranks: u32) {
@@ -83,10 +81,10 @@ fn block_mean(rows: &[SeriesRow], from: f64, block: f64, f: fn(&SeriesRow) -> f6
         .filter(|b| b.1 > 0)
         .map(|b| b.0 / b.1 as f64)
         .collect();
-    let n = means.len() as f64;
-    let m = means.iter().sum::<f64>() / n;
-    let var = means.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
-    (m, (var / n).sqrt())
+    (
+        fivefold::analysis::stats::mean(&means),
+        fivefold::analysis::stats::sem(&means),
+    )
 }
 
 #[test]
