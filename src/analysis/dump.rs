@@ -30,7 +30,7 @@ pub fn snapshot_from_dump(frame: &DumpFrame, material: &Material, roles: &TypeRo
     let zhi = (0..n).map(z).fold(f64::NEG_INFINITY, f64::max);
     let mid = 0.5 * (zlo + zhi);
     let group = |k: usize| -> u8 {
-        if !roles.is_wall(frame.types.get(k).copied().unwrap_or(1)) {
+        if !roles.is_wall(frame.type_of(k)) {
             0
         } else if z(k) < mid {
             1

@@ -56,16 +56,23 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
     super::progress::install_interrupt_handler();
     let opts = AnalysisOptions::default();
     let mut packings: Vec<StaticPacking> = Vec::new();
+    // Bad values fail before any packing is compacted.
     for &mu in &a.friction {
         anyhow::ensure!(
             mu.is_finite() && mu >= 0.0,
             "--friction: {mu} is not a friction coefficient ≥ 0"
         );
+    }
+    for &mu in &a.friction {
         let mut keys = vec![("material.friction", toml::Value::Float(mu))];
         if let Some(n) = a.grains {
             keys.push(("grains.generate.count", toml::Value::Integer(n as i64)));
         }
         let (scene, scene_text) = Scene::with_keys(&text, &file, &keys)?;
+        anyhow::ensure!(
+            scene.shear.is_some(),
+            "{file}: a packing needs the [shear] table (its pressure compacts the grains)"
+        );
         let dir = a.out.join(format!("mu-{mu}"));
         // A packing already made from the same scene text is measured again, not remade.
         let done = run::resume(&run::checkpoint_path(&dir))
@@ -83,10 +90,6 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
                     checkpoint_wall: None,
                     ..OutputPlan::from_scene(&scene, dir.clone())
                 };
-                anyhow::ensure!(
-                    scene.shear.is_some(),
-                    "{file}: a packing needs the [shear] table (its pressure compacts the grains)"
-                );
                 println!(
                     "packing μ = {mu}: {} grains, compacting …",
                     state.world.n_free

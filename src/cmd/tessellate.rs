@@ -120,7 +120,7 @@ fn tessellate_frame(
         .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
     let wall = t0.elapsed().as_secs_f64();
     // Statistics cover the grains of every grain type.
-    let s = summarize(&t, |i| !roles.is_wall(f.types.get(i).copied().unwrap_or(1)));
+    let s = summarize(&t, |i| !roles.is_wall(f.type_of(i)));
     let path = a.out.join(format!("cells.{}.csv", f.timestep));
     write_cells_csv(&path, &f.ids, &t)
         .with_context(|| format!("{}: cannot write", path.display()))?;
@@ -184,7 +184,7 @@ fn write_cells_vtp(
         .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
     let cells: Vec<_> = (0..f.positions.len())
         .into_par_iter()
-        .filter(|&i| !roles.is_wall(f.types.get(i).copied().unwrap_or(1)))
+        .filter(|&i| !roles.is_wall(f.type_of(i)))
         .filter_map(|i| geometry.cell(i).map(|c| (c, i)))
         .collect();
     let piece = crate::record::vtk::cells_piece(

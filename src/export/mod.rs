@@ -7,12 +7,17 @@ pub mod lammps_deck;
 
 pub use lammps::{ExportError, LammpsExport, export_lammps, law_mapping};
 
+/// The file `name` in a folder of `PATH`, when there is one.
+fn on_path(name: &str) -> Option<std::path::PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join(name))
+        .find(|p| p.is_file())
+}
+
 /// The `lmp` executable on `PATH` (LAMMPS), when there is one that runs.
 pub fn find_lmp() -> Option<std::path::PathBuf> {
-    let path = std::env::var_os("PATH")?;
-    let exe = std::env::split_paths(&path)
-        .map(|d| d.join("lmp"))
-        .find(|p| p.is_file())?;
+    let exe = on_path("lmp")?;
     let ok = std::process::Command::new(&exe)
         .arg("-h")
         .stdout(std::process::Stdio::null())
@@ -24,8 +29,5 @@ pub fn find_lmp() -> Option<std::path::PathBuf> {
 
 /// `mpirun` on `PATH`, when there is one.
 pub fn find_mpirun() -> Option<std::path::PathBuf> {
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path)
-        .map(|d| d.join("mpirun"))
-        .find(|p| p.is_file())
+    on_path("mpirun")
 }

@@ -41,6 +41,13 @@ pub struct DumpFrame {
     pub forces: Option<Vec<[f64; 3]>>,
 }
 
+impl DumpFrame {
+    /// Type of atom `k` (1 when the dump has no `type` column).
+    pub fn type_of(&self, k: usize) -> u32 {
+        self.types.get(k).copied().unwrap_or(1)
+    }
+}
+
 /// A dump parsing error: file, 1-based line number (0 when not tied to a
 /// line, e.g. I/O errors) and reason.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -459,7 +466,7 @@ pub fn write_dump(w: &mut impl Write, f: &DumpFrame) -> std::io::Result<()> {
             w,
             "{} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
             f.ids[k],
-            f.types.get(k).copied().unwrap_or(1),
+            f.type_of(k),
             p[0],
             p[1],
             p[2],

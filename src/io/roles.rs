@@ -141,10 +141,9 @@ pub fn parse_types(s: &str) -> Result<Vec<u32>, String> {
 /// hold the same types). `given` are the wall types named by the user. Errors name the reason.
 pub fn decide_roles(frames: &[DumpFrame], given: Option<&[u32]>) -> Result<TypeRoles, String> {
     let first = frames.first().ok_or("the dump has no frames")?;
-    let ty = |f: &DumpFrame, k: usize| f.types.get(k).copied().unwrap_or(1);
     let mut counts = BTreeMap::new();
     for k in 0..first.positions.len() {
-        *counts.entry(ty(first, k)).or_insert(0usize) += 1;
+        *counts.entry(first.type_of(k)).or_insert(0usize) += 1;
     }
     let (walls, rule) = match given {
         Some(g) => {
@@ -178,7 +177,7 @@ pub fn decide_roles(frames: &[DumpFrame], given: Option<&[u32]>) -> Result<TypeR
         ));
     }
     let radii: Vec<f64> = (0..first.positions.len())
-        .filter(|&k| !walls.contains(&ty(first, k)))
+        .filter(|&k| !walls.contains(&first.type_of(k)))
         .map(|k| first.radii[k])
         .collect();
     let (species, radius_range) = species_of(&radii);
@@ -233,7 +232,6 @@ fn layer_types(frames: &[DumpFrame], counts: &BTreeMap<u32, usize>) -> Vec<u32> 
 /// of that type share one velocity.
 fn is_layer(f: &DumpFrame, t: u32) -> bool {
     let n = f.positions.len();
-    let ty = |k: usize| f.types.get(k).copied().unwrap_or(1);
     if n == 0 {
         return false;
     }
@@ -250,7 +248,7 @@ fn is_layer(f: &DumpFrame, t: u32) -> bool {
         return false;
     }
     let mut faces: [Vec<usize>; 2] = [vec![], vec![]];
-    for k in (0..n).filter(|&k| ty(k) == t) {
+    for k in (0..n).filter(|&k| f.type_of(k) == t) {
         let z = f.positions[k][2];
         if z - f.radii[k] <= zlo + thick {
             faces[0].push(k);
