@@ -103,6 +103,8 @@ struct Contacts {
     lj: [u32; CHUNK],
     d: [DVec3; CHUNK],
     dist2: [f64; CHUNK],
+    /// The chunk's pairs that touched at the last evaluation and no longer do.
+    opened: [u32; CHUNK],
     lanes: [PairLanes; BATCHES],
     results: [LaneOut; BATCHES],
 }
@@ -133,14 +135,16 @@ pub(super) fn block_lanes(
         lj: [0; CHUNK],
         d: [DVec3::ZERO; CHUNK],
         dist2: [0.0; CHUNK],
+        opened: [0; CHUNK],
         lanes: [PairLanes::default(); BATCHES],
         results: [LaneOut::default(); BATCHES],
     };
     let mut g0 = g_lo;
     while g0 < g_hi {
         let g1 = (g0 + CHUNK).min(g_hi);
-        // Screen: keep the touching pairs without a branch; forget the springs that opened.
-        let mut n = 0;
+        // Screen: keep the touching pairs, and note the pairs that opened, without a branch
+        // (whether a pair touched before is as unpredictable as whether it touches now).
+        let (mut n, mut opened) = (0, 0);
         let touch = &mut out.touch[g0 - k0..g1 - k0];
         for ((g, pair), t) in (g0..g1).zip(&inp.pairs[g0..g1]).zip(touch) {
             let (i, j) = (pair.i as usize, pair.j as usize);
@@ -153,15 +157,18 @@ pub(super) fn block_lanes(
             let rsum = inp.ctx.radius[i] + inp.ctx.radius[j];
             let dist2 = d.length_squared();
             let touching = dist2 < rsum * rsum;
-            if *t != 0 && !touching {
-                out.spr[g - k0] = DVec3::ZERO;
-            }
+            c.opened[opened & (CHUNK - 1)] = (g - k0) as u32;
+            opened += ((*t != 0) & !touching) as usize;
             *t = touching as u8;
             let m = n & (CHUNK - 1);
             c.g[m] = g as u32;
             c.d[m] = d;
             c.dist2[m] = dist2;
             n += touching as usize;
+        }
+        // An open contact forgets its tangential history.
+        for &k in &c.opened[..opened] {
+            out.spr[k as usize] = DVec3::ZERO;
         }
         // Gather the contacts' inputs into lanes.
         for m in 0..n {
