@@ -60,7 +60,10 @@ fn plate_indices(state: &RunState) -> Option<(usize, usize)> {
 pub fn deck(state: &RunState, law: &LawMapping, departures: &[String]) -> String {
     let w = &state.world;
     let mut t = String::with_capacity(8192);
-    let out = scene_outputs(state);
+    // The scene's own output settings; a text that no longer parses gets the schema's defaults.
+    let out = Scene::parse(&state.scene_text, &state.scene_file)
+        .map(|s| s.output)
+        .unwrap_or_default();
     let name = &state.scene_file;
     let _ = writeln!(
         t,
@@ -194,21 +197,27 @@ pub fn deck(state: &RunState, law: &LawMapping, departures: &[String]) -> String
     debug_assert_eq!(cols.len(), vals.len());
     let fmt: Vec<String> = vals.iter().map(|v| format!("${{{v}}}")).collect();
     let _ = writeln!(t, "\n# Outputs at the scene's intervals");
-    if out.series_every > 0 {
+    if out.timeseries_every > 0 {
         let _ = writeln!(
             t,
             "fix series all print {} \"{}\" file timeseries.csv screen no title \"{}\"",
-            out.series_every,
+            out.timeseries_every,
             fmt.join(","),
             cols.join(",")
         );
     }
-    if out.dump_every > 0 {
+    // LAMMPS has no snapshots: dumps stand in for them when the scene asks for no dumps.
+    let dump_every = if out.dump_every > 0 {
+        out.dump_every
+    } else {
+        out.snapshot_every
+    };
+    if dump_every > 0 {
         let _ = writeln!(
             t,
             "dump snaps all custom {} dump.*.txt id type x y z radius vx vy vz omegax omegay omegaz fx fy fz\n\
              dump_modify snaps pad 10 sort id format float %.10g",
-            out.dump_every
+            dump_every
         );
     }
     if out.checkpoint_every > 0 {
@@ -218,7 +227,7 @@ pub fn deck(state: &RunState, law: &LawMapping, departures: &[String]) -> String
     let _ = writeln!(
         t,
         "thermo_style custom step time v_pw v_h v_tau v_ke v_tvz\nthermo_modify norm no flush yes\nthermo {}\n",
-        out.series_every.max(1) * 20
+        out.timeseries_every.max(1) * 20
     );
     stages(state, plates.is_some(), &mut t);
     let _ = writeln!(
@@ -263,30 +272,6 @@ fn servo_deck(
         pb.velocity.y,
         pb.velocity.z
     );
-}
-
-/// The scene's output intervals (steps).
-struct Outputs {
-    series_every: u64,
-    dump_every: u64,
-    checkpoint_every: u64,
-}
-
-fn scene_outputs(state: &RunState) -> Outputs {
-    let scene = Scene::parse(&state.scene_text, &state.scene_file).ok();
-    let o = scene.as_ref().map(|s| &s.output);
-    let dump = o.map_or(0, |o| {
-        if o.dump_every > 0 {
-            o.dump_every
-        } else {
-            o.snapshot_every
-        }
-    });
-    Outputs {
-        series_every: o.map_or(50, |o| o.timeseries_every),
-        dump_every: dump,
-        checkpoint_every: o.map_or(0, |o| o.checkpoint_every),
-    }
 }
 
 /// The stages from where the state stands.
