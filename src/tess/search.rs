@@ -215,10 +215,7 @@ impl Grid {
             }
             if st.dc2 > st.big2 {
                 // a large cell: the phase-2 test, which bounds by the cell's box
-                if !st.box_ok {
-                    (st.vmin, st.vmax) = ws.dual.aabb();
-                    st.box_ok = true;
-                }
+                st.refresh_box(&ws.dual);
                 let mut g = 0.0;
                 for a in 0..3 {
                     let b0 = nr.b0[a][k[a]];
@@ -515,10 +512,7 @@ fn try_cut(
     // the plane test in `Dual::clip`, and rounding is monotonic, so `h <= rhs` proves
     // that no vertex can be found outside.
     if st.dc2 > st.big2 && st.misses >= 2 {
-        if !st.box_ok {
-            (st.vmin, st.vmax) = ws.dual.aabb();
-            st.box_ok = true;
-        }
+        st.refresh_box(&ws.dual);
         let h = (p[0] * st.vmin[0]).max(p[0] * st.vmax[0])
             + (p[1] * st.vmin[1]).max(p[1] * st.vmax[1])
             + (p[2] * st.vmin[2]).max(p[2] * st.vmax[2]);
@@ -568,6 +562,16 @@ struct SearchState {
 }
 
 impl SearchState {
+    /// Brings `vmin`, `vmax` up to date with the cell, computing the box again only when a cut
+    /// has changed the cell since.
+    #[inline]
+    fn refresh_box(&mut self, dual: &Dual) {
+        if !self.box_ok {
+            (self.vmin, self.vmax) = dual.aabb();
+            self.box_ok = true;
+        }
+    }
+
     #[inline]
     fn update_dc(&mut self, ri2: f64, r2max: f64) {
         // d_c = r + sqrt(r² + R_max² − R_i²), slightly enlarged for safety
