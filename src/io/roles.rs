@@ -220,7 +220,11 @@ pub fn species_of(radii: &[f64]) -> (Vec<Species>, (f64, f64)) {
 fn layer_types(frames: &[DumpFrame], counts: &BTreeMap<u32, usize>) -> Vec<u32> {
     let mut walls: Vec<u32> = counts.keys().copied().collect();
     for f in frames {
-        walls.retain(|&t| is_layer(f, t));
+        // A frame without face layers has no wall type.
+        let Some(faces) = FaceLayers::of(f) else {
+            return vec![];
+        };
+        walls.retain(|&t| is_layer(f, &faces, t));
         if walls.is_empty() {
             break;
         }
@@ -228,31 +232,45 @@ fn layer_types(frames: &[DumpFrame], counts: &BTreeMap<u32, usize>) -> Vec<u32> 
     walls
 }
 
-/// True when every atom of type `t` in `f` lies within the face layers and each face's atoms
-/// of that type share one velocity.
-fn is_layer(f: &DumpFrame, t: u32) -> bool {
-    let n = f.positions.len();
-    if n == 0 {
-        return false;
+/// The face layers of one frame: the lowest and highest sphere surface, and the layer thickness.
+struct FaceLayers {
+    zlo: f64,
+    zhi: f64,
+    thick: f64,
+}
+
+impl FaceLayers {
+    /// `None` for an empty frame or a packing too thin to have two layers.
+    fn of(f: &DumpFrame) -> Option<FaceLayers> {
+        let n = f.positions.len();
+        if n == 0 {
+            return None;
+        }
+        let zlo = (0..n)
+            .map(|k| f.positions[k][2] - f.radii[k])
+            .fold(f64::INFINITY, f64::min);
+        let zhi = (0..n)
+            .map(|k| f.positions[k][2] + f.radii[k])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let thick = 4.0 * f.radii.iter().copied().fold(0.0, f64::max);
+        // A type spanning the whole height cannot be a layer; neither can a packing thinner
+        // than two layers.
+        if zhi - zlo <= 2.0 * thick {
+            return None;
+        }
+        Some(FaceLayers { zlo, zhi, thick })
     }
-    let zlo = (0..n)
-        .map(|k| f.positions[k][2] - f.radii[k])
-        .fold(f64::INFINITY, f64::min);
-    let zhi = (0..n)
-        .map(|k| f.positions[k][2] + f.radii[k])
-        .fold(f64::NEG_INFINITY, f64::max);
-    let thick = 4.0 * f.radii.iter().copied().fold(0.0, f64::max);
-    // A type spanning the whole height cannot be a layer; neither can a packing thinner
-    // than two layers.
-    if zhi - zlo <= 2.0 * thick {
-        return false;
-    }
+}
+
+/// True when every atom of type `t` in `f` lies within the face layers `l` and each face's
+/// atoms of that type share one velocity.
+fn is_layer(f: &DumpFrame, l: &FaceLayers, t: u32) -> bool {
     let mut faces: [Vec<usize>; 2] = [vec![], vec![]];
-    for k in (0..n).filter(|&k| f.type_of(k) == t) {
+    for k in (0..f.positions.len()).filter(|&k| f.type_of(k) == t) {
         let z = f.positions[k][2];
-        if z - f.radii[k] <= zlo + thick {
+        if z - f.radii[k] <= l.zlo + l.thick {
             faces[0].push(k);
-        } else if z + f.radii[k] >= zhi - thick {
+        } else if z + f.radii[k] >= l.zhi - l.thick {
             faces[1].push(k);
         } else {
             return false;
