@@ -172,9 +172,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     // Before any simulating: a missing ffmpeg is said at once, not after the frames.
     let ffmpeg = match &a.video {
         Some(v) => {
-            if !(a.fps.is_finite() && a.fps > 0.0) {
-                bail!("--fps must be a positive number, got {}", a.fps);
-            }
+            crate::render::video::check_fps(a.fps)?;
             Some(
                 crate::render::video::locate("ffmpeg")
                     .with_context(|| format!("--video {}", v.display()))?,

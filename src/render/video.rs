@@ -60,15 +60,21 @@ fn tmp_video(path: &Path) -> PathBuf {
     path.with_file_name(format!("{stem}.tmp.{ext}"))
 }
 
+/// Refuses a frame rate that is not a positive number.
+pub fn check_fps(fps: f64) -> Result<()> {
+    if !(fps.is_finite() && fps > 0.0) {
+        bail!("--fps must be a positive number, got {fps}");
+    }
+    Ok(())
+}
+
 /// Encodes `frames` (PNG files of one size, in this order) at `fps` frames per second into
 /// `out` with the ffmpeg at `ffmpeg`. Odd sizes are padded to even ones (H.264 needs them).
 pub fn encode_png_frames(ffmpeg: &Path, frames: &[PathBuf], fps: f64, out: &Path) -> Result<()> {
     if frames.is_empty() {
         bail!("{}: no frames to encode", out.display());
     }
-    if !(fps.is_finite() && fps > 0.0) {
-        bail!("--fps must be a positive number, got {fps}");
-    }
+    check_fps(fps)?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("{}: cannot create folder", dir.display()))?;
