@@ -48,6 +48,14 @@ fn step_of(h: &Harness<'static, ExplorerApp>) -> u64 {
     h.state().snapshot().map_or(0, |s| s.step)
 }
 
+/// Saves the picture `pic` makes as `name` into the folder `FIVEFOLD_TEST_PNG` names, for a
+/// look at what the test saw; without that variable the picture is not even made.
+fn keep_png(name: &str, pic: impl FnOnce() -> image::RgbaImage) {
+    if let Some(dir) = std::env::var_os("FIVEFOLD_TEST_PNG") {
+        pic().save(std::path::Path::new(&dir).join(name)).unwrap();
+    }
+}
+
 /// Mean absolute difference of two pictures inside a rectangle (pixels).
 fn difference(a: &image::RgbaImage, b: &image::RgbaImage, x0: u32, y0: u32, w: u32, h: u32) -> f64 {
     let mut sum = 0u64;
@@ -106,11 +114,8 @@ fn kittest_switching_colour_by_changes_the_rendered_window() {
     h.step();
     let after = h.render().expect("render the window");
     assert_eq!(before.dimensions(), after.dimensions());
-    if let Some(dir) = std::env::var_os("FIVEFOLD_TEST_PNG") {
-        let dir = std::path::PathBuf::from(dir);
-        before.save(dir.join("kittest_lffs.png")).unwrap();
-        after.save(dir.join("kittest_spin.png")).unwrap();
-    }
+    keep_png("kittest_lffs.png", || before.clone());
+    keep_png("kittest_spin.png", || after.clone());
     // The 3-D view sits right of the controls and above the plots.
     let (w, ht) = before.dimensions();
     let (x0, y0) = (w * 35 / 100, ht / 10);
@@ -193,11 +198,8 @@ fn kittest_dragging_the_view_orbits_with_pictures_from_the_picture_thread() {
         drawn,
         "a resting camera's picture is drawn in the window's frame"
     );
-    if let Some(dir) = std::env::var_os("FIVEFOLD_TEST_PNG") {
-        let dir = std::path::PathBuf::from(dir);
-        moving.save(dir.join("kittest_orbit_moving.png")).unwrap();
-        rested.save(dir.join("kittest_orbit_rested.png")).unwrap();
-    }
+    keep_png("kittest_orbit_moving.png", || moving.clone());
+    keep_png("kittest_orbit_rested.png", || rested.clone());
     let (x0, y0) = (view.min.x as u32 + 10, view.min.y as u32 + 10);
     let (w, ht) = (view.width() as u32 - 120, view.height() as u32 - 20);
     let turned = difference(&before, &rested, x0, y0, w, ht);
@@ -255,13 +257,7 @@ fn kittest_plots_show_tick_labels_enlarge_and_save_their_data() {
     h.get_by_label("Pause").click();
     step_until(&mut h, |app| app.frame.as_ref().is_some_and(|f| !f.running));
     // Each small plot: x ticks under it, y ticks beside it, the x axis' title with its unit.
-    let png = std::env::var_os("FIVEFOLD_TEST_PNG").map(std::path::PathBuf::from);
-    if let Some(d) = &png {
-        h.render()
-            .unwrap()
-            .save(d.join("kittest_plots.png"))
-            .unwrap();
-    }
+    keep_png("kittest_plots.png", || h.render().unwrap());
     let small = number_labels(&h);
     assert!(small.len() >= 12, "{} tick labels: {small:?}", small.len());
     assert!(h.query_all_by_label("t (s)").count() >= 4);
@@ -291,12 +287,7 @@ fn kittest_plots_show_tick_labels_enlarge_and_save_their_data() {
     h.get_by_label("plot of P_w (Pa) against t (s)").click();
     step_until(&mut h, |app| app.enlarged_plot == Some(0));
     h.step();
-    if let Some(d) = &png {
-        h.render()
-            .unwrap()
-            .save(d.join("kittest_plot_enlarged.png"))
-            .unwrap();
-    }
+    keep_png("kittest_plot_enlarged.png", || h.render().unwrap());
     let big = number_labels(&h);
     assert!(
         big.len() >= small.len() + 6,
