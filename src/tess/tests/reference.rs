@@ -72,6 +72,17 @@ fn face_list(c: &Cell) -> Vec<(FaceSource, f64)> {
     v
 }
 
+/// Asserts that cells `a` and `b` of sphere `i` have the same faces, their areas within
+/// `tol(area)`.
+fn assert_same_faces(i: usize, a: &Cell, b: &Cell, tol: impl Fn(f64) -> f64) {
+    let (fa, fb) = (face_list(a), face_list(b));
+    assert_eq!(fa.len(), fb.len(), "cell {i}: {fa:?} vs {fb:?}");
+    for (x, y) in fa.iter().zip(&fb) {
+        assert_eq!(x.0, y.0, "cell {i}");
+        assert!((x.1 - y.1).abs() < tol(x.1), "cell {i}: {x:?} vs {y:?}");
+    }
+}
+
 #[test]
 fn matches_brute_force() {
     for (seed, bidisperse) in [(21, false), (22, true), (23, true)] {
@@ -84,13 +95,7 @@ fn matches_brute_force() {
         for i in 0..s.pos.len() {
             let a = tz.cell(i).expect("non-empty");
             let b = brute_cell(&s, i).expect("non-empty");
-            let fa = face_list(&a);
-            let fb = face_list(&b);
-            assert_eq!(fa.len(), fb.len(), "cell {i}: {fa:?} vs {fb:?}");
-            for (x, y) in fa.iter().zip(&fb) {
-                assert_eq!(x.0, y.0, "cell {i}");
-                assert!((x.1 - y.1).abs() < 1e-9, "cell {i}: {x:?} vs {y:?}");
-            }
+            assert_same_faces(i, &a, &b, |_| 1e-9);
             assert!((a.volume() - b.volume()).abs() < 1e-9);
         }
     }
@@ -256,16 +261,7 @@ fn columns_to_far_walls_match_brute_force() {
             (None, None) => continue,
             (a, b) => panic!("cell {i}: {} vs {}", a.is_some(), b.is_some()),
         };
-        let fa = face_list(&a);
-        let fb = face_list(&b);
-        assert_eq!(fa.len(), fb.len(), "cell {i}: {fa:?} vs {fb:?}");
-        for (x, y) in fa.iter().zip(&fb) {
-            assert_eq!(x.0, y.0, "cell {i}");
-            assert!(
-                (x.1 - y.1).abs() < 1e-9 * x.1.max(1.0),
-                "cell {i}: {x:?} vs {y:?}"
-            );
-        }
+        assert_same_faces(i, &a, &b, |area| 1e-9 * area.max(1.0));
         assert!((a.volume() - b.volume()).abs() < 1e-9 * b.volume().max(1.0));
         tall += (a.volume() > 10.0) as usize;
     }
@@ -394,13 +390,7 @@ fn near_degenerate_lattice_matches_brute_force() {
     for i in 0..s.pos.len() {
         let a = tz.cell(i).expect("non-empty");
         let b = brute_cell(&s, i).expect("non-empty");
-        let fa = face_list(&a);
-        let fb = face_list(&b);
-        assert_eq!(fa.len(), fb.len(), "cell {i}");
-        for (x, y) in fa.iter().zip(&fb) {
-            assert_eq!(x.0, y.0, "cell {i}");
-            assert!((x.1 - y.1).abs() < 1e-9, "cell {i}: {x:?} vs {y:?}");
-        }
+        assert_same_faces(i, &a, &b, |_| 1e-9);
         assert_eq!(a.euler_characteristic(), 2);
         total += a.volume();
     }
