@@ -3,7 +3,9 @@
 //! against the snapshot they came from.
 
 use super::snapshot;
-use fivefold::record::vtk::{Collection, VtkSeries};
+use fivefold::record::vtk::{
+    CELL_ARRAYS, CONTACT_ARRAYS, Collection, GRAIN_ARRAYS, PLATE_ARRAYS, SERIES, VtkSeries,
+};
 use fivefold::snapshot::Snapshot;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -137,61 +139,24 @@ fn close(a: f64, b: f64) -> bool {
     (a.is_nan() && b.is_nan()) || (a - b).abs() <= 1e-12 * (1.0 + a.abs().max(b.abs()))
 }
 
-/// Names and lengths of every array of one file against the expected list.
-fn check_arrays(r: &Read, kind: &str, expected: &[(&str, usize)], tuples: usize) {
+/// Names and lengths of every array of one file against the expected list (the module's
+/// documented lists, so that they say what the files hold).
+fn check_arrays(r: &Read, kind: &str, expected: &[(&str, u32)], tuples: usize) {
     let mut want: Vec<String> = expected.iter().map(|(n, _)| n.to_string()).collect();
     want.sort();
     assert_eq!(r.names(kind), want);
-    for (name, nc) in expected {
+    for &(name, nc) in expected {
+        let nc = nc as usize;
         let (c, v) = &r.arrays[&(kind.to_string(), name.to_string())];
-        assert_eq!((*c, v.len()), (*nc, nc * tuples), "{kind} array {name}");
+        assert_eq!((*c, v.len()), (nc, nc * tuples), "{kind} array {name}");
     }
 }
-
-const GRAIN_ARRAYS: [(&str, usize); 21] = [
-    ("id", 1),
-    ("radius", 1),
-    ("species", 1),
-    ("velocity", 3),
-    ("omega", 3),
-    ("spin", 1),
-    ("lffs", 1),
-    ("phi_local", 1),
-    ("voronoi_n3", 1),
-    ("voronoi_n4", 1),
-    ("voronoi_n5", 1),
-    ("voronoi_n6", 1),
-    ("voronoi_n7", 1),
-    ("voronoi_n8", 1),
-    ("voronoi_n9", 1),
-    ("voronoi_n10", 1),
-    ("coordination", 1),
-    ("dE_k", 1),
-    ("E_el", 1),
-    ("shear_rate", 1),
-    ("z", 1),
-];
 
 fn check_frame(files: &BTreeMap<String, Read>, s: &Snapshot) {
     let n = s.n_free;
     let g = &files[&VtkSeries::file_name("grains", s.step)];
     assert_eq!(g.counts, [n, n, 0, 0]);
     check_arrays(g, "point", &GRAIN_ARRAYS, n);
-    // The module's documented lists say what the files hold.
-    let listed = |l: &[(&str, u32)]| -> Vec<(String, usize)> {
-        l.iter()
-            .map(|(n, c)| (n.to_string(), *c as usize))
-            .collect()
-    };
-    let ours = |l: &[(&str, usize)]| -> Vec<(String, usize)> {
-        l.iter().map(|(n, c)| (n.to_string(), *c)).collect()
-    };
-    assert_eq!(
-        listed(&fivefold::record::vtk::GRAIN_ARRAYS),
-        ours(&GRAIN_ARRAYS)
-    );
-    assert_eq!(listed(&fivefold::record::vtk::PLATE_ARRAYS).len(), 4);
-    assert_eq!(listed(&fivefold::record::vtk::CONTACT_ARRAYS).len(), 9);
     let xyz = g.get("points", "xyz");
     let vel = g.get("point", "velocity");
     let omega = g.get("point", "omega");
@@ -231,12 +196,7 @@ fn check_frame(files: &BTreeMap<String, Read>, s: &Snapshot) {
     let p = &files[&VtkSeries::file_name("plates", s.step)];
     let m = s.len() - n;
     assert_eq!(p.counts, [m, m, 0, 0]);
-    check_arrays(
-        p,
-        "point",
-        &[("id", 1), ("radius", 1), ("plate", 1), ("velocity", 3)],
-        m,
-    );
+    check_arrays(p, "point", &PLATE_ARRAYS, m);
     assert_eq!(p.get("point", "plate")[0], f64::from(s.body[n]) - 1.0);
 
     let c = &files[&VtkSeries::file_name("contacts", s.step)];
@@ -250,22 +210,7 @@ fn check_frame(files: &BTreeMap<String, Read>, s: &Snapshot) {
         "plate–plate contacts are left out"
     );
     assert_eq!(c.counts, [2 * grain.len(), 0, grain.len(), 0]);
-    check_arrays(
-        c,
-        "cell",
-        &[
-            ("F_n", 1),
-            ("F_t", 1),
-            ("F", 3),
-            ("strong", 1),
-            ("F_n_over_mean", 1),
-            ("overlap", 1),
-            ("E_el", 1),
-            ("id_i", 1),
-            ("id_j", 1),
-        ],
-        grain.len(),
-    );
+    check_arrays(c, "cell", &CONTACT_ARRAYS, grain.len());
     let mean = grain.iter().map(|c| c.normal_force).sum::<f64>() / grain.len() as f64;
     let strong = c.get("cell", "strong");
     for (k, ct) in grain.iter().enumerate() {
@@ -288,7 +233,7 @@ fn a_run_series_reads_back_in_vtk_as_the_snapshots_it_came_from() {
         series.write_frame(s).unwrap();
     }
     assert_eq!(series.frames(), 2);
-    let pvds: Vec<_> = ["grains", "plates", "contacts"]
+    let pvds: Vec<_> = SERIES
         .map(|k| dir.path().join(format!("{k}.pvd")))
         .into_iter()
         .collect();
@@ -339,19 +284,7 @@ fn tessellate_vtk_writes_the_cells_as_polygons_with_their_values() {
     let faces = c.counts[3];
     assert!(faces >= 4 * s.n_free, "{faces} faces");
     assert_eq!(c.counts[..3], [c.counts[0], 0, 0]);
-    check_arrays(
-        c,
-        "cell",
-        &[
-            ("id", 1),
-            ("lffs", 1),
-            ("volume", 1),
-            ("phi_local", 1),
-            ("faces", 1),
-            ("edges", 1),
-        ],
-        faces,
-    );
+    check_arrays(c, "cell", &CELL_ARRAYS, faces);
     // Every grain (dump ids 1..=n_free) has its cell, plate spheres none; each face carries
     // its cell's LFFS and volume as the radical tessellation of the snapshot gives them.
     let t =
@@ -383,7 +316,7 @@ fn run_vtk_writes_a_frame_series_that_a_resume_continues() {
     };
     run(args(200, false)).unwrap();
     run(args(100, true)).unwrap();
-    for kind in ["grains", "plates", "contacts"] {
+    for kind in SERIES {
         let c = Collection::open(&dir.path().join(format!("vtk/{kind}.pvd")), |_| true).unwrap();
         let files: Vec<String> = (0..4)
             .map(|k| VtkSeries::file_name(kind, 100 * k))
