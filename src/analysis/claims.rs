@@ -284,6 +284,11 @@ pub fn dynamics(corrs: &[FieldCorrelation]) -> Claim {
             "some correlations are not significant at grain level or along z".into(),
         )
     };
+    claim_3(verdict, measured, why)
+}
+
+/// Claim 3 with its verdict, whether judged grain by grain or region by region.
+pub fn claim_3(verdict: Verdict, measured: String, why: String) -> Claim {
     Claim {
         id: "3",
         statement: "regions with small LFFS have large velocity gradients, large angular velocities, large fluctuations of kinetic and elastic energy",

@@ -300,13 +300,7 @@ pub fn claim_3(
             ),
         )
     };
-    Claim {
-        id: "3",
-        statement: "regions with small LFFS have large velocity gradients, large angular velocities, large fluctuations of kinetic and elastic energy",
-        verdict,
-        measured,
-        why,
-    }
+    super::claims::claim_3(verdict, measured, why)
 }
 
 #[cfg(test)]
