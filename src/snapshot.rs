@@ -1,7 +1,9 @@
 //! The one immutable state type that crosses threads and modules: everything the tessellation,
 //! the analysis, the renderer and the recorders read.
 
-use crate::dem::contact::{normal_elastic_energy, tangential_elastic_energy};
+use crate::dem::contact::{
+    PairParams, normal_elastic_energy, pair_params, tangential_elastic_energy,
+};
 use crate::dem::world::{Body, World};
 use crate::dem::{Domain, Material};
 use glam::DVec3;
@@ -135,6 +137,18 @@ impl Snapshot {
 
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
+    }
+
+    /// The contact constants of spheres `i` and `j` (one material for every sphere).
+    pub fn pair_params(&self, i: usize, j: usize) -> PairParams {
+        pair_params(
+            self.radius[i],
+            self.radius[j],
+            self.mass[i],
+            self.mass[j],
+            &self.material,
+            &self.material,
+        )
     }
 
     /// Species of each flowing grain: 0 small, 1 large (radius above the midpoint of the

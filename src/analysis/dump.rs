@@ -1,7 +1,7 @@
 //! Snapshots from LAMMPS / LIGGGHTS text dumps.
 
 use super::structure::CellList;
-use crate::dem::contact::{normal_elastic_energy, normal_force, pair_params};
+use crate::dem::contact::{normal_elastic_energy, normal_force};
 use crate::dem::material::sphere_mass;
 use crate::dem::{Domain, Material};
 use crate::io::dump::DumpFrame;
@@ -122,14 +122,7 @@ pub fn hertz_contacts(s: &Snapshot) -> Vec<Contact> {
         if overlap <= 0.0 || dist == 0.0 {
             return;
         }
-        let p = pair_params(
-            s.radius[i],
-            s.radius[j],
-            s.mass[i],
-            s.mass[j],
-            &s.material,
-            &s.material,
-        );
+        let p = s.pair_params(i, j);
         let normal = d / dist;
         let f = normal_force(&p, overlap, overlap.sqrt(), 0.0);
         out.push(Contact {

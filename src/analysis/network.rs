@@ -16,7 +16,7 @@
 //! dumps (no tangential force known) every contact counts as sticking.
 
 use super::gradient::{frobenius2, outer};
-use crate::dem::contact::{contact_arm, normal_force, pair_params};
+use crate::dem::contact::{contact_arm, normal_force};
 use crate::snapshot::{Contact, Snapshot};
 use glam::{DMat3, DVec3};
 
@@ -65,14 +65,7 @@ pub fn grain_contacts(s: &Snapshot) -> impl Iterator<Item = &Contact> {
 /// Estimated dissipated power of one contact, W (see the module docs).
 pub fn contact_dissipation(s: &Snapshot, c: &Contact) -> f64 {
     let (i, j) = (c.i as usize, c.j as usize);
-    let p = pair_params(
-        s.radius[i],
-        s.radius[j],
-        s.mass[i],
-        s.mass[j],
-        &s.material,
-        &s.material,
-    );
+    let p = s.pair_params(i, j);
     let n = c.normal;
     let d = c.overlap.max(0.0);
     let (ai, aj) = (contact_arm(s.radius[i], d), contact_arm(s.radius[j], d));
