@@ -62,18 +62,9 @@ impl Adder {
             let (res, l) = (&c.results[m / LANES], m % LANES);
             let row = c.row[m];
             let change = row != self.row;
-            let (flush_f, flush_t) = if change {
-                (self.fi, self.ti)
-            } else {
-                (DVec3::ZERO, DVec3::ZERO)
-            };
-            out.acc[self.slot][0] += flush_f;
-            out.acc[self.slot][1] += flush_t;
-            let (base_f, base_t) = if change {
-                (DVec3::ZERO, DVec3::ZERO)
-            } else {
-                (self.fi, self.ti)
-            };
+            out.acc[self.slot][0] += kept(self.fi, change);
+            out.acc[self.slot][1] += kept(self.ti, change);
+            let (base_f, base_t) = (kept(self.fi, !change), kept(self.ti, !change));
             self.row = row;
             self.slot = row as usize - first_row;
             let f = res.f.lane(l);
@@ -94,6 +85,15 @@ impl Adder {
         }
         self.st.contacts += count;
     }
+}
+
+/// `v` where `keep`, else +0, by a bit mask: the compiler would turn a select of vectors
+/// into a branch, and whether a contact starts a new row is as unpredictable as a coin.
+#[inline(always)]
+fn kept(v: DVec3, keep: bool) -> DVec3 {
+    let m = (keep as u64).wrapping_neg();
+    let f = |x: f64| f64::from_bits(x.to_bits() & m);
+    DVec3::new(f(v.x), f(v.y), f(v.z))
 }
 
 /// One chunk's touching pairs, in list order: where each sits, and their lanes.
