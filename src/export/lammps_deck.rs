@@ -25,6 +25,12 @@ pub fn departures(state: &RunState) -> Vec<String> {
          floating-point order differs, so trajectories agree statistically, not bitwise."
             .to_string(),
     ];
+    if let Err(e) = Scene::parse(&state.scene_text, &state.scene_file) {
+        d.push(format!(
+            "The scene text stored with the state no longer parses ({e}): the deck's output \
+             intervals are the scene schema's defaults."
+        ));
+    }
     if state.world.springs.iter().any(|s| s.length_squared() > 0.0) {
         d.push(
             "Tangential springs of the contacts touching at the export are not carried: a data file \
@@ -469,6 +475,26 @@ mod tests {
         assert_eq!(file(&e, "scene.toml"), SMOKE);
         assert!(file(&e, "README.md").contains("mpirun -np N lmp -in in.fivefold"));
         assert!(e.departures.iter().any(|d| d.starts_with("Coulomb cap")));
+    }
+
+    #[test]
+    fn a_stored_scene_that_no_longer_parses_is_named_among_the_departures() {
+        let scene = Scene::parse(SMOKE, "s.toml").unwrap();
+        let mut state = crate::run::start(&scene, "s.toml", SMOKE).unwrap().0;
+        assert!(
+            !super::departures(&state)
+                .iter()
+                .any(|d| d.contains("no longer parses"))
+        );
+        state.scene_text = "[output]\ntimeseries_every = \"often\"\n".into();
+        let e = export_lammps(&state).unwrap();
+        let said = e.departures.iter().find(|d| d.contains("no longer parses"));
+        assert!(
+            said.is_some_and(|d| d.contains("timeseries_every")),
+            "{said:?}"
+        );
+        // The schema's default interval (200 steps), said rather than guessed.
+        assert!(file(&e, "in.fivefold").contains("fix series all print 200 "));
     }
 
     #[test]
