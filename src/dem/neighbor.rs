@@ -315,9 +315,20 @@ impl NeighborList {
                     for &c in &grid.stencil[cell_of[i] as usize] {
                         let s = cell_start[c as usize] as usize;
                         let e = cell_start[c as usize + 1] as usize;
+                        // A cell holds its spheres in ascending order, so the partners j > i
+                        // are a tail of it: a cell before i in the cell order (about half the
+                        // stencil once the grains are renumbered by cell) is skipped whole.
+                        if s == e || sorted[e - 1] as usize <= i {
+                            continue;
+                        }
+                        let s = if sorted[s] as usize > i {
+                            s
+                        } else {
+                            s + sorted[s..e].partition_point(|&j| j as usize <= i)
+                        };
                         for &j in &sorted[s..e] {
                             let j = j as usize;
-                            if j <= i || !interacts(i, j) {
+                            if !interacts(i, j) {
                                 continue;
                             }
                             let reach = ri + radius[j] + skin;
