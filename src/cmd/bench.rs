@@ -12,7 +12,8 @@ use std::time::Instant;
 
 #[derive(clap::Args, Debug)]
 pub struct BenchArgs {
-    /// Which benchmark: `engine` (periodic box), `shear` (paper-size sheared cell), `tess`
+    /// Which benchmark: `engine` (periodic box), `scaling` (a `--grains` box against a 2e4 one,
+    /// interleaved, 2 threads, `--steps` a round), `shear` (paper-size sheared cell), `tess`
     /// (tessellation), `render` (the explorer's pictures; `--steps` into the default scene).
     #[arg(default_value = "engine")]
     pub which: String,
@@ -37,10 +38,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
                 .as_deref()
                 .unwrap_or(Path::new("out/paper/checkpoint.bin")),
         ),
+        "scaling" => super::bench_scaling::scaling(a.steps, a.grains),
         "tess" => tess_bench(a.grains),
         #[cfg(feature = "render")]
         "render" => render_bench(a.steps),
-        other => bail!("unknown benchmark `{other}` (known: engine, shear, tess, render)"),
+        other => bail!("unknown benchmark `{other}` (known: engine, scaling, shear, tess, render)"),
     }
 }
 
@@ -140,7 +142,7 @@ fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Re
 }
 
 /// Rescales grain velocities to r.m.s. `v` (keeps a shaken box shaken).
-fn thermostat(w: &mut World, v: f64) {
+pub(super) fn thermostat(w: &mut World, v: f64) {
     let n = w.n_free;
     let rms = rms_speed(w);
     if rms > 0.0 {

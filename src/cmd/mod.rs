@@ -3,6 +3,7 @@
 
 pub mod analyze;
 pub mod bench;
+mod bench_scaling;
 pub mod convergence;
 pub mod export;
 #[cfg(feature = "gui")]

@@ -1,0 +1,77 @@
+//! `fivefold bench scaling`: the rate of a big periodic box against a 2e4-grain box on two
+//! threads, interleaved in one process, so that a machine whose speed drifts over tens of
+//! seconds slows both alike.
+
+use super::bench::{dense_box, thermostat};
+use crate::dem::World;
+use anyhow::Result;
+use std::time::Instant;
+
+/// The reference box.
+const SMALL: usize = 20_000;
+/// Rounds of one slice of each box.
+const ROUNDS: usize = 5;
+/// The target: the big box's rate at least this share of the small box's.
+const THRESHOLD: f64 = 0.8;
+
+/// `steps` steps of the `grains` box against as many particle-steps of the 2e4 box, `ROUNDS`
+/// times, alternating; prints each round's ratio, their median and range against the target.
+pub(super) fn scaling(steps: u64, grains: usize) -> Result<()> {
+    let (mut small, _) = dense_box(SMALL)?;
+    let t = Instant::now();
+    let (mut big, how) = dense_box(grains)?;
+    println!(
+        "scaling: {grains}-grain box ready in {:.1} s ({how}); reference {SMALL} grains",
+        t.elapsed().as_secs_f64()
+    );
+    let small_steps = ((steps as f64 * grains as f64 / SMALL as f64).round() as u64).max(1);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
+    let mut ratios = pool.install(|| -> Result<Vec<f64>> {
+        for w in [&mut small, &mut big] {
+            w.after_load();
+            for _ in 0..20 {
+                w.step()?;
+            }
+        }
+        let mut ratios = Vec::with_capacity(ROUNDS);
+        for round in 1..=ROUNDS {
+            let rs = slice(&mut small, small_steps)?;
+            let rb = slice(&mut big, steps)?;
+            ratios.push(rb / rs);
+            println!(
+                "scaling: round {round}/{ROUNDS}: {SMALL} grains {:.2} M, {grains} grains {:.2} M particle-steps/s, ratio {:.2}",
+                rs / 1e6,
+                rb / 1e6,
+                rb / rs
+            );
+        }
+        Ok(ratios)
+    })?;
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ROUNDS / 2];
+    println!(
+        "scaling: 2 threads, rate at {grains} / rate at {SMALL}: median {median:.2} (range {:.2}–{:.2}, {ROUNDS} rounds); target ≥ {THRESHOLD}: {}",
+        ratios[0],
+        ratios[ROUNDS - 1],
+        if ratios[0] >= THRESHOLD {
+            "met in every round"
+        } else if median >= THRESHOLD {
+            "met in the median, not in every round"
+        } else {
+            "not met"
+        }
+    );
+    Ok(())
+}
+
+/// Particle-steps/s over `steps` steps, shaken as `bench engine` shakes its box.
+fn slice(w: &mut World, steps: u64) -> Result<f64> {
+    let t0 = Instant::now();
+    for k in 0..steps {
+        w.step()?;
+        if k % 50 == 0 {
+            thermostat(w, 0.1);
+        }
+    }
+    Ok(w.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64())
+}
