@@ -4,7 +4,7 @@
 
 use super::bench::{dense_box, thermostat};
 use crate::dem::World;
-use anyhow::Result;
+use anyhow::{Result, bail};
 use std::time::Instant;
 
 /// The reference box.
@@ -17,6 +17,11 @@ const THRESHOLD: f64 = 0.8;
 /// `steps` steps of the `grains` box against as many particle-steps of the 2e4 box, `ROUNDS`
 /// times, alternating; prints each round's ratio, their median and range against the target.
 pub(super) fn scaling(steps: u64, grains: usize) -> Result<()> {
+    if grains < 2 || steps == 0 {
+        bail!(
+            "bench scaling needs --grains of at least 2 and --steps of at least 1 (got {grains} and {steps})"
+        );
+    }
     let (mut small, _) = dense_box(SMALL)?;
     let t = Instant::now();
     let (mut big, how) = dense_box(grains)?;
@@ -47,21 +52,43 @@ pub(super) fn scaling(steps: u64, grains: usize) -> Result<()> {
         }
         Ok(ratios)
     })?;
-    ratios.sort_by(f64::total_cmp);
-    let median = ratios[ROUNDS / 2];
+    let v = Verdict::of(&mut ratios);
     println!(
-        "scaling: 2 threads, rate at {grains} / rate at {SMALL}: median {median:.2} (range {:.2}–{:.2}, {ROUNDS} rounds); target ≥ {THRESHOLD}: {}",
-        ratios[0],
-        ratios[ROUNDS - 1],
-        if ratios[0] >= THRESHOLD {
+        "scaling: 2 threads, rate at {grains} / rate at {SMALL}: median {:.2} (range {:.2}–{:.2}, {ROUNDS} rounds); target ≥ {THRESHOLD}: {}",
+        v.median, v.min, v.max, v.says
+    );
+    Ok(())
+}
+
+/// The rounds' ratios against [`THRESHOLD`]: their median and range, and what they say.
+#[derive(Debug, PartialEq)]
+struct Verdict {
+    median: f64,
+    min: f64,
+    max: f64,
+    says: &'static str,
+}
+
+impl Verdict {
+    /// Sorts `ratios` (an odd, non-empty count) and judges them.
+    fn of(ratios: &mut [f64]) -> Verdict {
+        ratios.sort_by(f64::total_cmp);
+        let (min, max) = (ratios[0], ratios[ratios.len() - 1]);
+        let median = ratios[ratios.len() / 2];
+        let says = if min >= THRESHOLD {
             "met in every round"
         } else if median >= THRESHOLD {
             "met in the median, not in every round"
         } else {
             "not met"
+        };
+        Verdict {
+            median,
+            min,
+            max,
+            says,
         }
-    );
-    Ok(())
+    }
 }
 
 /// Particle-steps/s over `steps` steps, shaken as `bench engine` shakes its box.
@@ -74,4 +101,21 @@ fn slice(w: &mut World, steps: u64) -> Result<f64> {
         }
     }
     Ok(w.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_verdict_reads_the_median_and_the_worst_round() {
+        let v = Verdict::of(&mut [0.9, 0.7, 0.85, 0.81, 0.95]);
+        assert_eq!((v.median, v.min, v.max), (0.85, 0.7, 0.95));
+        assert_eq!(v.says, "met in the median, not in every round");
+        assert_eq!(
+            Verdict::of(&mut [0.8, 0.9, 0.81]).says,
+            "met in every round"
+        );
+        assert_eq!(Verdict::of(&mut [0.79, 0.9, 0.5]).says, "not met");
+    }
 }
