@@ -90,10 +90,8 @@ fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Re
                     thirds.push((Instant::now(), k));
                 }
                 w.step()?;
-                if let Some(v) = shake
-                    && k % 50 == 0
-                {
-                    thermostat(&mut w, v);
+                if let Some(v) = shake {
+                    keep_shaken(&mut w, k, v);
                 }
             }
             let wall = t0.elapsed().as_secs_f64();
@@ -141,8 +139,18 @@ fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Re
     Ok(())
 }
 
+/// The r.m.s. speed the benchmark box is shaken at, m/s.
+pub(super) const SHAKE_SPEED: f64 = 0.1;
+
+/// After the `k`-th timed step: every 50th step, the grains' r.m.s. speed is set back to `v`.
+pub(super) fn keep_shaken(w: &mut World, k: u64, v: f64) {
+    if k.is_multiple_of(50) {
+        thermostat(w, v);
+    }
+}
+
 /// Rescales grain velocities to r.m.s. `v` (keeps a shaken box shaken).
-pub(super) fn thermostat(w: &mut World, v: f64) {
+fn thermostat(w: &mut World, v: f64) {
     let n = w.n_free;
     let rms = rms_speed(w);
     if rms > 0.0 {
@@ -283,12 +291,12 @@ fn engine(steps: u64, grains: usize) -> Result<()> {
     let solid: f64 = w.radius.iter().map(|&r| sphere_volume(r)).sum();
     let l = w.domain.length();
     println!(
-        "engine: periodic box, {} grains, φ = {:.3}, dt = {:.2e} s, shaken at 0.1 m/s r.m.s.",
+        "engine: periodic box, {} grains, φ = {:.3}, dt = {:.2e} s, shaken at {SHAKE_SPEED} m/s r.m.s.",
         w.n_free,
         solid / (l.x * l.y * l.z),
         w.dt
     );
-    time_threads("engine", w, steps, Some(0.1))
+    time_threads("engine", w, steps, Some(SHAKE_SPEED))
 }
 
 /// Time step of the shear benchmark: the one its target was set for.

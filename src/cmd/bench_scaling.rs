@@ -2,7 +2,7 @@
 //! threads, interleaved in one process, so that a machine whose speed drifts over tens of
 //! seconds slows both alike.
 
-use super::bench::{dense_box, thermostat};
+use super::bench::{SHAKE_SPEED, dense_box, keep_shaken};
 use crate::dem::World;
 use anyhow::{Result, bail};
 use std::time::Instant;
@@ -96,9 +96,7 @@ fn slice(w: &mut World, steps: u64) -> Result<f64> {
     let t0 = Instant::now();
     for k in 0..steps {
         w.step()?;
-        if k % 50 == 0 {
-            thermostat(w, 0.1);
-        }
+        keep_shaken(w, k, SHAKE_SPEED);
     }
     Ok(w.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64())
 }
