@@ -83,16 +83,13 @@ fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Re
             // Three consecutive thirds, each timed: the machine is shared, so the spread of
             // the thirds (min–max) is printed beside the whole run's figure.
             let third = (steps / 3).max(1);
+            let starts: Vec<u64> = (0..3).map(|t| t * third).filter(|&k| k < steps).collect();
             let mut thirds = Vec::with_capacity(3);
             let t0 = Instant::now();
-            for k in 0..steps {
-                if k % third == 0 && thirds.len() < 3 {
-                    thirds.push((Instant::now(), k));
-                }
-                w.step()?;
-                if let Some(v) = shake {
-                    keep_shaken(&mut w, k, v);
-                }
+            for (n, &k) in starts.iter().enumerate() {
+                thirds.push((Instant::now(), k));
+                let end = starts.get(n + 1).copied().unwrap_or(steps);
+                advance_shaken(&mut w, k..end, shake)?;
             }
             let wall = t0.elapsed().as_secs_f64();
             let rate = w.len() as f64 * steps as f64 / wall;
@@ -142,11 +139,28 @@ fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Re
 /// The r.m.s. speed the benchmark box is shaken at, m/s.
 pub(super) const SHAKE_SPEED: f64 = 0.1;
 
-/// After the `k`-th timed step: every 50th step, the grains' r.m.s. speed is set back to `v`.
-pub(super) fn keep_shaken(w: &mut World, k: u64, v: f64) {
-    if k.is_multiple_of(50) {
-        thermostat(w, v);
+/// The timed steps `ks` (counted from 0); with `shake`, after every 50th the grains' r.m.s.
+/// speed is set back to it. The steps between are run at once, as a run between outputs is.
+pub(super) fn advance_shaken(
+    w: &mut World,
+    ks: std::ops::Range<u64>,
+    shake: Option<f64>,
+) -> Result<()> {
+    let mut k = ks.start;
+    while k < ks.end {
+        let last = match shake {
+            Some(_) => k.next_multiple_of(50).min(ks.end - 1),
+            None => ks.end - 1,
+        };
+        w.advance(last - k + 1)?;
+        if let Some(v) = shake
+            && last.is_multiple_of(50)
+        {
+            thermostat(w, v);
+        }
+        k = last + 1;
     }
+    Ok(())
 }
 
 /// Rescales grain velocities to r.m.s. `v` (keeps a shaken box shaken).
@@ -273,9 +287,7 @@ fn compressed_box(grains: usize) -> Result<World> {
             *p *= f;
         }
         w.rebuild_neighbors();
-        for _ in 0..10 {
-            w.step()?;
-        }
+        w.advance(10)?;
         thermostat(&mut w, 0.05);
     }
     Ok(w)
@@ -344,7 +356,64 @@ fn shear(steps: u64, checkpoint: &Path) -> Result<()> {
     }
     let copy = w.clone();
     time_threads("shear", w, steps, None)?;
-    compare_kernels("shear", copy, steps)
+    compare_kernels("shear", copy.clone(), steps)?;
+    compare_batched("shear", copy, steps)
+}
+
+/// Steps run one at a time against the same steps run at once (`World::advance`, which gives
+/// each step's gather the next step's drift), on 1 and 2 threads, interleaved (5 rounds of
+/// `steps / 2` steps from the same state): median rates, the median ratio and its range.
+fn compare_batched(label: &str, world: World, steps: u64) -> Result<()> {
+    for threads in [1, 2] {
+        compare_batched_on(label, &world, steps, threads)?;
+    }
+    Ok(())
+}
+
+fn compare_batched_on(label: &str, world: &World, steps: u64, threads: usize) -> Result<()> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
+    let steps = (steps / 2).max(2);
+    let mut rates = [Vec::new(), Vec::new()];
+    let mut finals: [Option<(Vec<DVec3>, Vec<DVec3>)>; 2] = [None, None];
+    pool.install(|| -> Result<()> {
+        for _ in 0..5 {
+            for (k, at_once) in [false, true].into_iter().enumerate() {
+                let mut w = world.clone();
+                w.after_load();
+                w.step()?;
+                let t0 = Instant::now();
+                if at_once {
+                    w.advance(steps)?;
+                } else {
+                    for _ in 0..steps {
+                        w.step()?;
+                    }
+                }
+                rates[k].push(w.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64());
+                finals[k] = Some((w.pos, w.vel));
+            }
+        }
+        Ok(())
+    })?;
+    let median = |v: &[f64]| {
+        let mut v = v.to_vec();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut ratios: Vec<f64> = rates[1].iter().zip(&rates[0]).map(|(a, b)| a / b).collect();
+    ratios.sort_by(f64::total_cmp);
+    println!(
+        "{label}: {threads} thread(s), 5 interleaved rounds: one step at a time {:.2} M, {steps} steps at once {:.2} M particle-steps/s (median); ratio ×{:.3} (range {:.3}–{:.3}); final states bitwise identical: {}",
+        median(&rates[0]) / 1e6,
+        median(&rates[1]) / 1e6,
+        median(&ratios),
+        ratios[0],
+        ratios[ratios.len() - 1],
+        finals[0] == finals[1]
+    );
+    Ok(())
 }
 
 /// The lane-wise and the scalar pair loop on 1 thread, interleaved (5 rounds of `steps / 2`
@@ -366,9 +435,7 @@ fn compare_kernels(label: &str, world: World, steps: u64) -> Result<()> {
                 w.after_load();
                 w.step()?;
                 let t0 = Instant::now();
-                for _ in 0..steps {
-                    w.step()?;
-                }
+                w.advance(steps)?;
                 let rate = w.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64();
                 best[k] = best[k].max(rate);
                 finals[k] = Some(w.pos);

@@ -2,7 +2,7 @@
 //! threads, interleaved in one process, so that a machine whose speed drifts over tens of
 //! seconds slows both alike.
 
-use super::bench::{SHAKE_SPEED, dense_box, keep_shaken};
+use super::bench::{SHAKE_SPEED, advance_shaken, dense_box};
 use crate::dem::World;
 use anyhow::{Result, bail};
 use std::time::Instant;
@@ -94,10 +94,7 @@ impl Verdict {
 /// Particle-steps/s over `steps` steps, shaken as `bench engine` shakes its box.
 fn slice(w: &mut World, steps: u64) -> Result<f64> {
     let t0 = Instant::now();
-    for k in 0..steps {
-        w.step()?;
-        keep_shaken(w, k, SHAKE_SPEED);
-    }
+    advance_shaken(w, 0..steps, Some(SHAKE_SPEED))?;
     Ok(w.len() as f64 * steps as f64 / t0.elapsed().as_secs_f64())
 }
 

@@ -81,6 +81,10 @@ impl RunObserver for Progress {
         }
     }
 
+    fn next_look(&self, _state: &RunState) -> u64 {
+        u64::MAX
+    }
+
     fn stop_requested(&mut self) -> bool {
         interrupted()
     }

@@ -350,11 +350,16 @@ fn drive_recorded(
         Ok(())
     };
     let mut failed = log(&mut rec, state, true).err();
-    let record = run::OnStep(|st: &RunState| {
-        if failed.is_none() {
-            failed = log(&mut rec, st, false).err();
-        }
-    });
+    // It reads the series rows as they come (the driver stops at each) and the state at
+    // every `every`-th step.
+    let record = run::OnStep(
+        |st: &RunState| {
+            if failed.is_none() {
+                failed = log(&mut rec, st, false).err();
+            }
+        },
+        every,
+    );
     let result = run::drive_observed(
         state,
         plan,
@@ -456,6 +461,9 @@ impl run::RunObserver for Frames {
         if state.world.step.is_multiple_of(self.every) {
             self.draw(state);
         }
+    }
+    fn next_look(&self, state: &RunState) -> u64 {
+        (state.world.step / self.every + 1) * self.every
     }
     fn finished(&mut self, state: &RunState) {
         self.draw(state);

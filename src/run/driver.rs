@@ -76,8 +76,15 @@ pub trait RunObserver {
     fn stage_started(&mut self, _state: &RunState) {}
     /// A row was added to the time series.
     fn row_added(&mut self, _row: &SeriesRow) {}
-    /// After every step, once its row, dump, snapshot and checkpoint are written.
+    /// After every step, once its row, dump, snapshot and checkpoint are written; after the
+    /// last of the steps the driver ran at once (see [`next_look`](Self::next_look)).
     fn stepped(&mut self, _state: &RunState) {}
+    /// The next step whose state this observer reads in `stepped`: the driver may run the
+    /// steps up to it at once, which saves a pass over the grains per step. Every step by
+    /// default; `u64::MAX` for an observer that reads nothing but the step count.
+    fn next_look(&self, state: &RunState) -> u64 {
+        state.world.step + 1
+    }
     /// Asked before every step: `true` writes a checkpoint and ends the run with
     /// [`RunError::Interrupted`].
     fn stop_requested(&mut self) -> bool {
@@ -89,7 +96,11 @@ pub trait RunObserver {
     fn finished(&mut self, _state: &RunState) {}
 }
 
-impl RunObserver for () {}
+impl RunObserver for () {
+    fn next_look(&self, _state: &RunState) -> u64 {
+        u64::MAX
+    }
+}
 
 /// An observer lent for one run.
 impl<T: RunObserver + ?Sized> RunObserver for &mut T {
@@ -101,6 +112,9 @@ impl<T: RunObserver + ?Sized> RunObserver for &mut T {
     }
     fn stepped(&mut self, state: &RunState) {
         (**self).stepped(state);
+    }
+    fn next_look(&self, state: &RunState) -> u64 {
+        (**self).next_look(state)
     }
     fn stop_requested(&mut self) -> bool {
         (**self).stop_requested()
@@ -129,6 +143,9 @@ impl<T: RunObserver> RunObserver for Option<T> {
         if let Some(o) = self {
             o.stepped(state);
         }
+    }
+    fn next_look(&self, state: &RunState) -> u64 {
+        self.as_ref().map_or(u64::MAX, |o| o.next_look(state))
     }
     fn stop_requested(&mut self) -> bool {
         self.as_mut().is_some_and(|o| o.stop_requested())
@@ -159,6 +176,9 @@ impl<A: RunObserver, B: RunObserver> RunObserver for (A, B) {
         self.0.stepped(state);
         self.1.stepped(state);
     }
+    fn next_look(&self, state: &RunState) -> u64 {
+        self.0.next_look(state).min(self.1.next_look(state))
+    }
     fn stop_requested(&mut self) -> bool {
         // Both are asked, so neither misses a request.
         let a = self.0.stop_requested();
@@ -175,12 +195,17 @@ impl<A: RunObserver, B: RunObserver> RunObserver for (A, B) {
     }
 }
 
-/// An observer that calls `.0` after every step.
-pub struct OnStep<F: FnMut(&RunState)>(pub F);
+/// An observer that calls `.0` after every step (or run of steps), and reads the state at
+/// every multiple of `.1` steps (1: every step).
+pub struct OnStep<F: FnMut(&RunState)>(pub F, pub u64);
 
 impl<F: FnMut(&RunState)> RunObserver for OnStep<F> {
     fn stepped(&mut self, state: &RunState) {
         (self.0)(state);
+    }
+    fn next_look(&self, state: &RunState) -> u64 {
+        let every = self.1.max(1);
+        (state.world.step / every + 1) * every
     }
 }
 
@@ -195,6 +220,21 @@ fn good_every(check_interval: u64) -> u64 {
 /// resumed from that checkpoint starts a new ledger there, so nothing after it is needed.
 fn flush(energy: &mut Option<EnergyLog>) -> Result<(), RunError> {
     energy.as_mut().map_or(Ok(()), EnergyLog::flush)
+}
+
+/// Steps from `step` to the next multiple of `every` (none when `every` is 0).
+fn steps_to_multiple(step: u64, every: u64) -> u64 {
+    if every == 0 {
+        u64::MAX
+    } else {
+        every - step % every
+    }
+}
+
+/// Most steps run at once, so that a stop request waits for about 4e6 particle-steps (about
+/// a second) at most.
+fn batch_cap(spheres: usize) -> u64 {
+    (4_000_000 / spheres.max(1) as u64).clamp(1, 1000)
 }
 
 /// Runs to the end (or `max_steps` more steps), writing what `plan` asks for.
@@ -259,8 +299,32 @@ pub fn drive_observed(
                 step: state.world.step,
             });
         }
-        let going = match state.advance() {
-            Ok(g) => g,
+        let batch = [
+            plan.series_every,
+            plan.dump_every,
+            plan.vtk_every,
+            plan.snapshot_every,
+            plan.energy_every,
+            plan.checkpoint_every,
+            keep_every,
+        ]
+        .into_iter()
+        .map(|every| steps_to_multiple(state.world.step, every))
+        .chain([
+            observer
+                .next_look(state)
+                .saturating_sub(state.world.step)
+                .max(1),
+            max_steps.map_or(u64::MAX, |m| m - done),
+            batch_cap(state.world.len()),
+        ])
+        .min()
+        .unwrap_or(1);
+        let going = match state.advance_up_to(batch) {
+            Ok((g, calls)) => {
+                done += calls;
+                g
+            }
             Err(RunError::BlowUp(err)) => {
                 observer.stopping(Stopping::Fault);
                 flush(&mut energy)?;
@@ -279,7 +343,6 @@ pub fn drive_observed(
             }
             Err(e) => return Err(e),
         };
-        done += 1;
         unsaved = true;
         let step = state.world.step;
         if plan.series_every > 0

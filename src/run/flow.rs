@@ -24,12 +24,19 @@ impl RunState {
     /// [`advance`](Self::advance), except that past the strain target of a last shear stage
     /// the run goes on shearing instead of finishing.
     pub fn advance_on(&mut self) -> Result<bool, RunError> {
+        Ok(self.advance_on_up_to(1)?.0)
+    }
+
+    /// [`advance_up_to`](Self::advance_up_to), except that past the strain target of a last
+    /// shear stage the run goes on shearing, up to `max` steps at once: bitwise the same as
+    /// as many calls of [`advance_on`](Self::advance_on).
+    pub fn advance_on_up_to(&mut self, max: u64) -> Result<(bool, u64), RunError> {
         if !self.past_target() {
-            return self.advance();
+            return self.advance_up_to(max);
         }
-        self.world.step()?;
-        self.stage_step += 1;
-        Ok(true)
+        let steps = max.max(1);
+        self.advance_world(steps)?;
+        Ok((true, steps))
     }
 
     /// A run that finished in shear goes back into its shear stage, past the target, so that

@@ -21,6 +21,9 @@ impl RunObserver for UntilCompacted<'_> {
         self.compacted |= s.stage_kind() != StageKind::Compaction;
         self.inner.stepped(s);
     }
+    fn next_look(&self, s: &RunState) -> u64 {
+        self.inner.next_look(s)
+    }
     fn stop_requested(&mut self) -> bool {
         self.compacted || self.inner.stop_requested()
     }

@@ -96,6 +96,51 @@ impl RunState {
         }
     }
 
+    /// Up to `max` steps at once where the stage logic looks at nothing between them (inside
+    /// a stage of fixed length), else one [`advance`](Self::advance). Bitwise the same as as
+    /// many calls of `advance`; returns whether the run goes on, and how many calls of
+    /// `advance` it stood for.
+    pub fn advance_up_to(&mut self, max: u64) -> Result<(bool, u64), RunError> {
+        let fixed = !matches!(
+            self.stages.get(self.stage),
+            None | Some(Stage::Compaction { .. } | Stage::ShearCompaction { .. })
+        );
+        let mut steps = if fixed && !self.finished {
+            max.min(self.stage_total.saturating_sub(self.stage_step))
+        } else {
+            1
+        };
+        if let Some((at, _)) = self.inject_nan
+            && at > self.world.step
+        {
+            steps = steps.min(at - self.world.step);
+        }
+        if steps < 2 {
+            return Ok((self.advance()?, 1));
+        }
+        self.advance_world(steps)?;
+        self.inject_fault();
+        Ok((!self.finished, steps))
+    }
+
+    /// `steps` steps of the world at once, counted in the stage. As in `advance`, a step that
+    /// fails its checks is not counted.
+    pub(super) fn advance_world(&mut self, steps: u64) -> Result<(), RunError> {
+        let first = self.world.step;
+        let result = self.world.advance(steps);
+        self.stage_step += self.world.step - first - result.is_err() as u64;
+        Ok(result?)
+    }
+
+    /// The fault a test asked for, at its step.
+    fn inject_fault(&mut self) {
+        if let Some((at, i)) = self.inject_nan
+            && self.world.step == at
+        {
+            self.world.vel[i] = glam::DVec3::splat(f64::NAN);
+        }
+    }
+
     /// Advances one step and the stage logic. Returns Ok(false) when the run is over.
     pub fn advance(&mut self) -> Result<bool, RunError> {
         if self.finished {
@@ -113,11 +158,7 @@ impl RunState {
         }
         self.world.step()?;
         self.stage_step += 1;
-        if let Some((at, i)) = self.inject_nan
-            && self.world.step == at
-        {
-            self.world.vel[i] = glam::DVec3::splat(f64::NAN);
-        }
+        self.inject_fault();
         if let Stage::ShearCompaction { .. } = self.stages[self.stage] {
             return self.advance_shear_compaction();
         }

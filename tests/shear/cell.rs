@@ -369,3 +369,123 @@ fn lane_and_scalar_pair_loops_give_the_same_trajectory() {
     assert_eq!(bits(&lanes.springs), bits(&scalar.springs));
     assert_eq!(bits(&lanes.force), bits(&scalar.force));
 }
+
+/// The smoke cell driven into its shear stage, where the servo moves the plate and the plate
+/// carries the grains.
+fn sheared() -> RunState {
+    let dir = tempfile::tempdir().unwrap();
+    let mut s = state(SMOKE);
+    while s.stage_kind() != StageKind::Shear {
+        run::drive(&mut s, &quiet_plan(dir.path(), 0), Some(500)).unwrap();
+    }
+    s
+}
+
+#[test]
+fn advancing_many_steps_at_once_is_stepping_one_at_a_time() {
+    let start = sheared().world;
+    let steps = 1500u64;
+    let run = |threads: usize, slices: &[u64]| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let mut w = start.clone();
+        pool.install(|| {
+            let mut done = 0;
+            for &k in slices.iter().cycle() {
+                let k = k.min(steps - done);
+                if k == 0 {
+                    break;
+                }
+                if k == 1 {
+                    w.step().unwrap();
+                } else {
+                    w.advance(k).unwrap();
+                }
+                done += k;
+            }
+        });
+        w
+    };
+    let one = run(2, &[1]);
+    assert!(
+        one.nlist.builds >= start.nlist.builds + 3,
+        "the list was rebuilt {} times: the test must cross rebuilds",
+        one.nlist.builds - start.nlist.builds
+    );
+    for (threads, slices) in [(2, &[1500][..]), (2, &[7, 1, 193, 50]), (1, &[333, 2])] {
+        let w = run(threads, slices);
+        assert_eq!(w.step, one.step);
+        assert_eq!(
+            w.nlist.builds, one.nlist.builds,
+            "{threads} threads, {slices:?}"
+        );
+        assert_eq!(
+            bits(&w.pos),
+            bits(&one.pos),
+            "{threads} threads, {slices:?}"
+        );
+        assert_eq!(bits(&w.vel), bits(&one.vel));
+        assert_eq!(bits(&w.omega), bits(&one.omega));
+        assert_eq!(bits(&w.springs), bits(&one.springs));
+        assert_eq!(bits(&w.force), bits(&one.force));
+        let plates = |w: &fivefold::dem::World| {
+            let origins: Vec<_> = w.plates.iter().map(|p| p.origin).collect();
+            bits(&origins)
+        };
+        assert_eq!(plates(&w), plates(&one));
+        // The pairs' forces, which the steps inside a run at once do not store.
+        let pair_forces = |w: &fivefold::dem::World| {
+            let f: Vec<_> = (0..w.nlist.pairs.len()).map(|k| w.pair_force(k)).collect();
+            bits(&f)
+        };
+        assert_eq!(pair_forces(&w), pair_forces(&one));
+    }
+}
+
+#[test]
+fn the_driver_runs_quiet_steps_at_once_and_changes_no_bit() {
+    let start = sheared();
+    let run = |observer: &mut dyn run::RunObserver| {
+        let dir = tempfile::tempdir().unwrap();
+        let mut s = start.clone();
+        let plan = OutputPlan {
+            snapshot_every: 700,
+            ..quiet_plan(dir.path(), 50)
+        };
+        run::drive_observed(&mut s, &plan, Some(4000), observer).unwrap();
+        let snaps = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with("snap.")
+            })
+            .count();
+        (s, snaps)
+    };
+    let mut calls = 0u64;
+    let (batched, snaps_batched) = run(&mut run::OnStep(|_| calls += 1, 1000));
+    let (stepwise, snaps_stepwise) = run(&mut run::OnStep(|_| {}, 1));
+    assert!(
+        calls < 4000 / 2,
+        "{calls} calls of the observer: the driver ran no steps at once"
+    );
+    assert_eq!(
+        batched.stage_kind(),
+        StageKind::Shear,
+        "the test must reach the shear"
+    );
+    assert_eq!(batched.world.step, stepwise.world.step);
+    assert_eq!(bits(&batched.world.pos), bits(&stepwise.world.pos));
+    assert_eq!(bits(&batched.world.vel), bits(&stepwise.world.vel));
+    assert_eq!(bits(&batched.world.omega), bits(&stepwise.world.omega));
+    assert_eq!(
+        format!("{:?}", batched.series),
+        format!("{:?}", stepwise.series)
+    );
+    assert_eq!(snaps_batched, snaps_stepwise);
+}

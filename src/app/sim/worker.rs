@@ -280,12 +280,20 @@ impl Sim {
             if inject {
                 panic!("injected fault in the simulation thread");
             }
-            for _ in 0..n {
-                let going = if on {
-                    state.advance_on()?
+            let mut done = 0u64;
+            while done < u64::from(n) {
+                // The steps up to the next row or tessellation run at once.
+                let step = state.world.step;
+                let mut max = (u64::from(n) - done).min(50 - step % 50);
+                if tess_every > 0 {
+                    max = max.min(tess_every - step % tess_every);
+                }
+                let (going, calls) = if on {
+                    state.advance_on_up_to(max)?
                 } else {
-                    state.advance()?
+                    state.advance_up_to(max)?
                 };
+                done += calls;
                 let step = state.world.step;
                 if step.is_multiple_of(50) {
                     rows.push(state.row());

@@ -5,6 +5,7 @@
 //! slots, so the parallel loop writes nothing shared; each sphere then sums its slots in
 //! ascending block order, so the forces are bitwise the same whatever the thread count.
 
+use super::integrate::{Ahead, half_kick};
 use super::kinds::ParamSource;
 use super::pair_lanes::{LaneInputs, LaneOutputs, block_lanes};
 use super::{PairKernel, World};
@@ -18,6 +19,16 @@ use crate::dem::neighbor::{NO_SHIFT, Pair};
 use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
+
+/// What the step after this one needs from its force stage, when it follows at once within
+/// [`World::advance`](super::World::advance) (the default: nothing is known, all is done).
+#[derive(Clone, Copy, Debug, Default)]
+pub(super) struct Then {
+    /// Give the grains the next step's first half kick and drift in the gather.
+    pub drift_ahead: bool,
+    /// Nothing reads the pairs' forces before the next evaluation, so they are not stored.
+    pub forces_unread: bool,
+}
 
 /// Per-pair output of the force stage, gathered per grain afterwards.
 #[derive(Clone, Copy, Debug, Default)]
@@ -69,11 +80,17 @@ impl World {
     /// The force stage: pair forces, their gather per sphere (with the grains' second half kick
     /// when `kick`), then the walls (plane forces, plate totals).
     pub(super) fn force_stage(&mut self, kick: bool) -> ChunkStats {
+        self.force_stage_then(kick, Then::default())
+    }
+
+    /// [`force_stage`](Self::force_stage), told what the next step needs (see [`Then`]).
+    pub(super) fn force_stage_then(&mut self, kick: bool, then: Then) -> ChunkStats {
         self.fit_workspace();
         let t0 = Instant::now();
+        let store = !then.forces_unread;
         let stats = match self.ledger.as_ref().map(|l| l.threshold) {
-            None => self.pair_forces::<false>(0.0),
-            Some(threshold) => self.pair_forces::<true>(threshold),
+            None => self.pair_forces::<false>(0.0, store),
+            Some(threshold) => self.pair_forces::<true>(threshold, true),
         };
         if let Some(l) = self.ledger.as_mut()
             && stats.contacts > 0
@@ -83,7 +100,15 @@ impl World {
         self.last_contacts = stats.contacts;
         let t1 = Instant::now();
         self.stage_times.pairs += t1 - t0;
-        self.gather_forces(kick);
+        let assumed = (kick
+            && then.drift_ahead
+            && self.ledger.is_none()
+            && self.ws.carry.is_current(&self.nlist, self.pos.len()))
+        .then(|| self.carried_ahead());
+        self.ws.ahead = self
+            .gather_forces(kick, assumed)
+            .zip(assumed)
+            .map(|(worst, carried)| Ahead { worst, carried });
         self.wall_forces();
         self.stage_times.merge += t1.elapsed();
         stats
@@ -93,7 +118,11 @@ impl World {
     /// see [`World::fit_workspace`]): records each pair's force and contact, advances the
     /// springs, and returns the deepest overlap and the number of contacts. With `LEDGER`, each
     /// contact's force is also recorded for the energy ledger (strong: F_n > `threshold`).
-    pub(super) fn pair_forces<const LEDGER: bool>(&mut self, threshold: f64) -> ChunkStats {
+    pub(super) fn pair_forces<const LEDGER: bool>(
+        &mut self,
+        threshold: f64,
+        store: bool,
+    ) -> ChunkStats {
         let ctx = PairContext {
             shifts: &self.nlist.shifts,
             pos: &self.pos,
@@ -113,6 +142,7 @@ impl World {
                 pairs,
                 local_j,
                 params,
+                store,
             });
         let all = BlockSpan {
             blocks: 0..plan.blocks(),
@@ -173,7 +203,9 @@ impl World {
                             ti += o.ti;
                             acc[lj][0] -= o.f;
                             acc[lj][1] += o.tj;
-                            pf[k] = o.f;
+                            if store {
+                                pf[k] = o.f;
+                            }
                             touch[k] = 1;
                         }
                         None => touch[k] = 0,
@@ -187,39 +219,70 @@ impl World {
     }
 
     /// Each sphere sums its slots in ascending block order, whatever the threads. With `kick`,
-    /// the grains' second half kick is applied as each grain's force is merged.
-    pub(super) fn gather_forces(&mut self, kick: bool) {
+    /// the grains' second half kick is applied as each grain's force is merged; with
+    /// `ahead` too (the plate's assumed displacement), the next step's first half kick and
+    /// drift follow, the grains' displacement measure is returned, and the grains' forces and
+    /// torques are not stored (the next step's merge is the first to need them).
+    pub(super) fn gather_forces(&mut self, kick: bool, ahead: Option<DVec3>) -> Option<f64> {
         let plan = &self.ws.blocks;
         let acc = &self.ws.acc;
         let n_free = self.n_free;
-        let h = 0.5 * self.dt;
+        let (h, dt) = (0.5 * self.dt, self.dt);
         let g = self.gravity;
         let rotation = self.rotation;
         let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
-        self.force
+        let reference = &self.nlist.reference;
+        let have_ref = reference.len() == self.pos.len();
+        let carry = &self.ws.carry;
+        let worst = self
+            .force
             .par_chunks_mut(MERGE_CHUNK)
             .zip(self.torque.par_chunks_mut(MERGE_CHUNK))
             .zip(self.vel.par_chunks_mut(MERGE_CHUNK))
             .zip(self.omega.par_chunks_mut(MERGE_CHUNK))
+            .zip(self.pos.par_chunks_mut(MERGE_CHUNK))
             .enumerate()
-            .for_each(|(c, (((fs, ts), vs), ws))| {
+            .map(|(c, ((((fs, ts), vs), ws), ps))| {
                 let base = c * MERGE_CHUNK;
-                fs.fill(DVec3::ZERO);
-                ts.fill(DVec3::ZERO);
+                // Grains whose next drift is done here: nothing reads their forces before the
+                // next merge, so these are summed in scratch that stays in cache.
+                let mut scratch;
+                let (fs, ts) = if ahead.is_some() && base + fs.len() <= n_free {
+                    scratch = [[DVec3::ZERO; MERGE_CHUNK]; 2];
+                    let [f, t] = &mut scratch;
+                    let n = fs.len();
+                    (&mut f[..n], &mut t[..n])
+                } else {
+                    fs.fill(DVec3::ZERO);
+                    ts.fill(DVec3::ZERO);
+                    (fs, ts)
+                };
                 plan.merge_chunk(c, acc, |i, [f, t]| {
                     fs[i - base] += f;
                     ts[i - base] += t;
                 });
-                if kick {
-                    for k in 0..fs.len().min(n_free.saturating_sub(base)) {
-                        let i = base + k;
-                        vs[k] += h * (fs[k] * inv_mass[i] + g);
-                        if rotation {
-                            ws[k] += h * ts[k] * inv_inertia[i];
-                        }
+                let mut worst = 0.0f64;
+                if !kick {
+                    return worst;
+                }
+                for k in 0..fs.len().min(n_free.saturating_sub(base)) {
+                    let i = base + k;
+                    let (v, w) = (&mut vs[k], &mut ws[k]);
+                    let (ft, mass) = ((fs[k], ts[k]), (inv_mass[i], inv_inertia[i]));
+                    half_kick(v, w, ft, mass, h, g, rotation);
+                    let Some(carried) = ahead else { continue };
+                    half_kick(v, w, ft, mass, h, g, rotation);
+                    // As in the drift stage: no wrapping between rebuilds.
+                    ps[k] += *v * dt;
+                    if have_ref {
+                        let u = ps[k] - reference[i] - carry.of(i, carried);
+                        worst = worst.max(u.length_squared());
                     }
                 }
-            });
+                worst
+            })
+            .reduce(|| 0.0, f64::max);
+        ahead.map(|_| worst)
     }
 
     /// The walls' forces on the grains (plane walls), then each plate's total force.

@@ -1,6 +1,12 @@
 //! Integration: velocity-Verlet kicks and drift of the grains, and the rigid motion of the
 //! plates. The first half kick and the drift are one pass that also measures how far the
 //! grains moved since the neighbour list was built.
+//!
+//! Within [`World::advance`], a step's gather also gives the grains the next step's first half
+//! kick and drift (the same operations on the same values, so the same bits), and measures
+//! their displacement against where the plate would be at its present velocity. The next step,
+//! once the servo has set the plate's velocity, settles the rebuild test from that measure
+//! ([`Ahead::exceeds`]), and only when it is too close to call measures the grains again.
 
 use super::World;
 use glam::DVec3;
@@ -13,22 +19,83 @@ pub(super) const CHUNK: usize = 1024;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(super) struct Drift {
     /// Largest squared displacement of a sphere since the last build, less what the carrying
-    /// plate gives it.
+    /// plate gives it (or any value on the same side of the limit).
     pub moved: f64,
     /// The carrying plate's displacement since the last build (zero without one).
     pub carried: DVec3,
 }
 
+/// The grains' displacement measure taken ahead, by the previous step's gather.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Ahead {
+    /// Largest squared displacement of a grain since the last build, less what the carrying
+    /// plate gives it had the plate moved by `carried`.
+    pub worst: f64,
+    /// The plate's displacement the measure assumed (its position moved at its old velocity).
+    pub carried: DVec3,
+}
+
+impl Ahead {
+    /// Whether the measure with the plate's actual displacement `carried` exceeds `limit2`,
+    /// where this measure settles it, else `None`. Shares are at most 1, so each grain's
+    /// displacement differs from the assumed one by at most |carried − assumed|; the slack
+    /// adds a relative 1e-12 for rounding, ten thousand times the few ulps it can take.
+    pub fn exceeds(&self, carried: DVec3, limit2: f64) -> Option<bool> {
+        if limit2 < 0.0 {
+            return Some(true);
+        }
+        let s = self.worst.sqrt();
+        let slack = (carried - self.carried).length()
+            + 1e-12 * (s + carried.length() + self.carried.length());
+        let hi = s + slack;
+        if hi * hi <= limit2 {
+            return Some(false);
+        }
+        let lo = s - slack;
+        (lo > 0.0 && lo * lo > limit2).then_some(true)
+    }
+}
+
+/// Half a velocity-Verlet kick of one grain (`h` = dt/2), the one formula of both kicks.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn half_kick(
+    v: &mut DVec3,
+    w: &mut DVec3,
+    (f, t): (DVec3, DVec3),
+    (inv_mass, inv_inertia): (f64, f64),
+    h: f64,
+    g: DVec3,
+    rotation: bool,
+) {
+    *v += h * (f * inv_mass + g);
+    if rotation {
+        *w += h * t * inv_inertia;
+    }
+}
+
 impl World {
     /// The step's first half: the plates move, the grains get their first half kick and
-    /// drift; returns how far they moved for the rebuild test.
-    pub(super) fn drift_stage(&mut self) -> Drift {
+    /// drift (unless the last gather gave it, `ahead`); returns how far they moved for the
+    /// rebuild test.
+    pub(super) fn drift_stage(&mut self, ahead: Option<Ahead>) -> Drift {
         if !self.ws.carry.is_current(&self.nlist, self.pos.len()) {
             self.fit_carry();
         }
         self.move_plates();
         let carried = self.carried();
-        let moved = self.plate_drift(carried).max(self.kick_drift(carried));
+        let grains = match ahead {
+            None => self.kick_drift(carried),
+            Some(a) => {
+                let limit2 = self.ws.carry.limit2(self.nlist.skin, carried);
+                match a.exceeds(carried, limit2) {
+                    Some(true) => f64::INFINITY,
+                    Some(false) => 0.0,
+                    None => self.grain_displacement(carried),
+                }
+            }
+        };
+        let moved = self.plate_drift(carried).max(grains);
         Drift { moved, carried }
     }
 
@@ -56,10 +123,16 @@ impl World {
                 let mut worst = 0.0f64;
                 for k in 0..p.len() {
                     let i = base + k;
-                    v[k] += h * (force[i] * inv_mass[i] + g);
-                    if rotation {
-                        w[k] += h * torque[i] * inv_inertia[i];
-                    }
+                    let (fi, ti) = (force[i], torque[i]);
+                    half_kick(
+                        &mut v[k],
+                        &mut w[k],
+                        (fi, ti),
+                        (inv_mass[i], inv_inertia[i]),
+                        h,
+                        g,
+                        rotation,
+                    );
                     // No wrapping between rebuilds: pairs keep their frozen periodic image.
                     p[k] += v[k] * dt;
                     if have_ref {
@@ -70,6 +143,42 @@ impl World {
                 worst
             })
             .reduce(|| 0.0, f64::max)
+    }
+
+    /// The grains' displacement measure of [`kick_drift`](Self::kick_drift) alone, for a
+    /// drift done ahead whose measure was too close to call.
+    fn grain_displacement(&self, carried: DVec3) -> f64 {
+        let reference = &self.nlist.reference;
+        if reference.len() != self.pos.len() {
+            return 0.0;
+        }
+        let carry = &self.ws.carry;
+        self.pos[..self.n_free]
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, p)| {
+                let base = c * CHUNK;
+                p.iter().enumerate().fold(0.0f64, |worst, (k, &pk)| {
+                    let i = base + k;
+                    worst.max((pk - reference[i] - carry.of(i, carried)).length_squared())
+                })
+            })
+            .reduce(|| 0.0, f64::max)
+    }
+
+    /// Where the carrying plate would be next step at its present velocity (zero without
+    /// one), the assumption of a drift done ahead.
+    pub(super) fn carried_ahead(&self) -> DVec3 {
+        let a = self.ws.carry.anchor;
+        if self.ws.carry.share.is_empty() || a >= self.pos.len() {
+            return DVec3::ZERO;
+        }
+        let v = match self.body[a] {
+            super::Body::Plate(k) => self.plates[k as usize].velocity,
+            super::Body::Free => self.vel[a],
+        };
+        self.domain
+            .delta(self.nlist.reference[a], self.pos[a] + v * self.dt)
     }
 
     /// Second half kick (used when plane walls add forces after the gather).
@@ -87,10 +196,15 @@ impl World {
             .for_each(|(c, (v, w))| {
                 for k in 0..v.len() {
                     let i = c * CHUNK + k;
-                    v[k] += h * (force[i] * inv_mass[i] + g);
-                    if rotation {
-                        w[k] += h * torque[i] * inv_inertia[i];
-                    }
+                    half_kick(
+                        &mut v[k],
+                        &mut w[k],
+                        (force[i], torque[i]),
+                        (inv_mass[i], inv_inertia[i]),
+                        h,
+                        g,
+                        rotation,
+                    );
                 }
             });
     }
@@ -108,5 +222,58 @@ impl World {
                 self.vel[s] = plate.velocity;
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn v3() -> impl Strategy<Value = DVec3> {
+        (-1.0f64..1.0, -1.0f64..1.0, -1.0f64..1.0).prop_map(|(x, y, z)| DVec3::new(x, y, z))
+    }
+
+    proptest! {
+        /// Whenever the measure ahead settles the test, it settles it as the exact measure
+        /// does (computed as the drift computes it), for limits at, just beside and around
+        /// the exact value, and plate displacements that change by nothing to a lot.
+        #[test]
+        fn a_settled_rebuild_test_is_the_exact_one(
+            grains in prop::collection::vec((v3(), 0.0f64..=1.0), 1..40),
+            scale in prop::sample::select(vec![1e-6, 1e-4, 1e-2, 1.0]),
+            d_assumed in v3(),
+            change in v3(),
+            change_scale in prop::sample::select(vec![0.0, 1e-16, 1e-10, 1e-6, 1e-3]),
+            at in -3i32..=3,
+        ) {
+            let d_assumed = d_assumed * scale;
+            let d_true = d_assumed + change * scale * change_scale;
+            let measure = |d: DVec3| grains.iter().fold(0.0f64, |worst, &(u, f)| {
+                worst.max((u * scale - f * d).length_squared())
+            });
+            let ahead = Ahead { worst: measure(d_assumed), carried: d_assumed };
+            let exact = measure(d_true);
+            let ulps = |x: f64, n: i32| f64::from_bits((x.to_bits() as i64 + n as i64) as u64);
+            for limit2 in [ulps(exact, at), exact * 0.5, exact * 2.0, 0.0, -1.0] {
+                if let Some(verdict) = ahead.exceeds(d_true, limit2) {
+                    prop_assert_eq!(verdict, exact > limit2, "limit2 {}", limit2);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_unchanged_plate_settles_all_but_the_edge() {
+        let a = Ahead {
+            worst: 1e-8,
+            carried: DVec3::X * 1e-3,
+        };
+        assert_eq!(a.exceeds(a.carried, 2e-8), Some(false));
+        assert_eq!(a.exceeds(a.carried, 0.5e-8), Some(true));
+        assert_eq!(a.exceeds(a.carried, 1e-8), None);
+        assert_eq!(a.exceeds(a.carried, -1.0), Some(true));
+        // A plate that moved a skin's worth more than assumed decides nothing near it.
+        assert_eq!(a.exceeds(a.carried + DVec3::Z * 1e-4, 1.1e-8), None);
     }
 }

@@ -3,9 +3,11 @@
 //! holds every scratch buffer and is never saved.
 //!
 //! [`World::step`] reads as its pipeline, one velocity-Verlet step:
-//! 1. drift (`integrate.rs`): plates move, grains get their first half kick and drift;
+//! 1. drift (`integrate.rs`): plates move, grains get their first half kick and drift
+//!    (given by the last step's gather within [`World::advance`]);
 //! 2. neighbours (`rebuild.rs`): the pair list is rebuilt when a grain may have moved too far;
-//! 3. forces (`forces.rs`): pair forces, their gather per sphere, plane walls, plate totals;
+//! 3. forces (`forces.rs`): pair forces, their gather per sphere (within `advance`, also the
+//!    next step's drift), plane walls, plate totals;
 //! 4. walls: the plates' servos read the new totals;
 //! 5. integrate: the second half kick (fused into the gather when no plane adds forces later);
 //! 6. checks: non-finite state, overlap, energy, every `check_interval` steps.
@@ -246,8 +248,27 @@ impl World {
 
     /// One velocity-Verlet step (see the module docs for the pipeline).
     pub fn step(&mut self) -> Result<(), BlowUp> {
+        self.step_then(false)
+    }
+
+    /// `steps` steps, bitwise the same as as many calls of [`step`](Self::step). As nothing
+    /// looks at the state between two of them, one step's gather gives the grains the next
+    /// step's first half kick and drift, saving a pass over them (see `integrate.rs`), and
+    /// the pairs' forces are stored only by the last step. The state is whole again when it
+    /// returns, and after every step that runs the checks.
+    pub fn advance(&mut self, steps: u64) -> Result<(), BlowUp> {
+        for k in 0..steps {
+            self.step_then(k + 1 < steps)?;
+        }
+        debug_assert!(self.ws.ahead.is_none());
+        Ok(())
+    }
+
+    /// One step; with `more`, another follows at once and this one's gather may do its drift.
+    fn step_then(&mut self, more: bool) -> Result<(), BlowUp> {
         let t0 = Instant::now();
-        let drift = self.drift_stage();
+        let ahead = self.ws.ahead.take();
+        let drift = self.drift_stage(ahead);
         let t1 = Instant::now();
         self.neighbor_stage(drift);
         let t2 = Instant::now();
@@ -255,7 +276,13 @@ impl World {
         self.stage_times.neighbors += t2 - t1;
         // The second half kick is fused into the gather when no plane adds forces afterwards.
         let fused = self.planes.is_empty();
-        let stats = self.force_stage(fused);
+        // A step that runs the checks leaves the whole state: a failed one is shown as it is.
+        let checked = (self.step + 1).is_multiple_of(self.limits.check_interval.max(1));
+        let then = forces::Then {
+            drift_ahead: more && !checked,
+            forces_unread: more && !checked,
+        };
+        let stats = self.force_stage_then(fused, then);
         let t3 = Instant::now();
         // The velocities the plates moved at in this step's drift, before the servo sets new ones.
         let moved_at: Option<Vec<DVec3>> = self
@@ -272,7 +299,7 @@ impl World {
         self.stage_times.integrate += t3.elapsed();
         self.step += 1;
         self.time += self.dt;
-        if self.step.is_multiple_of(self.limits.check_interval.max(1)) {
+        if checked {
             self.check(stats)?;
         }
         Ok(())

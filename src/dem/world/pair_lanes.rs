@@ -21,6 +21,8 @@ pub(super) struct LaneInputs<'a> {
     pub pairs: &'a [Pair],
     pub local_j: &'a [u32],
     pub params: ParamSource<'a>,
+    /// Whether each contact's force is stored for readers of the state (`pf`).
+    pub store: bool,
 }
 
 /// What one block's fast path writes: its slots, and its pairs' force, touch flag and spring
@@ -57,6 +59,7 @@ impl Adder {
         (first_row, k0): (usize, usize),
         c: &Contacts,
         count: usize,
+        store: bool,
     ) {
         for m in 0..count {
             let (res, l) = (&c.results[m / LANES], m % LANES);
@@ -80,7 +83,9 @@ impl Adder {
             let (lj, k) = (c.lj[m] as usize, c.g[m] as usize - k0);
             out.acc[lj][0] -= f;
             out.acc[lj][1] += res.tj.lane(l);
-            out.pf[k] = f;
+            if store {
+                out.pf[k] = f;
+            }
             out.spr[k] = res.spring.lane(l);
         }
         self.st.contacts += count;
@@ -198,7 +203,7 @@ pub(super) fn block_lanes(
         for (r, b) in c.results.iter_mut().zip(&c.lanes).take(n.div_ceil(LANES)) {
             *r = contact_lanes(b, inp.ctx.dt);
         }
-        adder.add(out, (a, k0), &c, n);
+        adder.add(out, (a, k0), &c, n, inp.store);
         g0 = g1;
     }
     // The last row's sum.

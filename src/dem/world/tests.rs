@@ -43,7 +43,7 @@ fn drift_stage_moves_free_grains_by_half_kick_and_drift() {
     w.prepare();
     w.gravity = DVec3::new(0.0, 0.0, -9.81);
     let p0 = w.pos[0];
-    let drift = w.drift_stage();
+    let drift = w.drift_stage(None);
     let v = DVec3::new(0.5, 0.0, -9.81 * 0.5 * w.dt);
     assert_eq!(w.vel[0], v);
     assert_eq!(w.pos[0], p0 + v * w.dt);

@@ -4,6 +4,7 @@
 //! and is rebuilt from the state by [`Workspace::fit`] (after a rebuild, or after a checkpoint
 //! is loaded), so that a resumed run steps exactly as the uninterrupted one.
 
+use super::integrate::Ahead;
 use super::kinds::PairConstants;
 use crate::dem::blocks::PairBlocks;
 use crate::dem::ledger::LedgerPair;
@@ -30,6 +31,9 @@ pub struct Workspace {
     /// evaluation (empty while the ledger is off).
     pub ledger_pairs: Vec<LedgerPair>,
     pub plane_ledger: Vec<LedgerPair>,
+    /// The grains' displacement measure of a drift done ahead by the last gather (only
+    /// between two steps of [`World::advance`](super::World::advance)).
+    pub ahead: Option<Ahead>,
 }
 
 impl Workspace {
