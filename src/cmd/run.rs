@@ -463,7 +463,7 @@ impl run::RunObserver for Frames {
         }
     }
     fn next_look(&self, state: &RunState) -> u64 {
-        (state.world.step / self.every + 1) * self.every
+        run::next_multiple_after(state.world.step, self.every)
     }
     fn finished(&mut self, state: &RunState) {
         self.draw(state);

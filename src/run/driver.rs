@@ -204,8 +204,7 @@ impl<F: FnMut(&RunState)> RunObserver for OnStep<F> {
         (self.0)(state);
     }
     fn next_look(&self, state: &RunState) -> u64 {
-        let every = self.1.max(1);
-        (state.world.step / every + 1) * every
+        next_multiple_after(state.world.step, self.1.max(1))
     }
 }
 
@@ -222,13 +221,11 @@ fn flush(energy: &mut Option<EnergyLog>) -> Result<(), RunError> {
     energy.as_mut().map_or(Ok(()), EnergyLog::flush)
 }
 
-/// Steps from `step` to the next multiple of `every` (none when `every` is 0).
-fn steps_to_multiple(step: u64, every: u64) -> u64 {
-    if every == 0 {
-        u64::MAX
-    } else {
-        every - step % every
-    }
+/// The first multiple of `every` after `step` (`u64::MAX` when `every` is 0): where an
+/// observer that reads every `every` steps next looks.
+pub fn next_multiple_after(step: u64, every: u64) -> u64 {
+    step.checked_div(every)
+        .map_or(u64::MAX, |k| k.saturating_add(1).saturating_mul(every))
 }
 
 /// Most steps run at once, so that a stop request waits for about 4e6 particle-steps (about
@@ -309,7 +306,7 @@ pub fn drive_observed(
             keep_every,
         ]
         .into_iter()
-        .map(|every| steps_to_multiple(state.world.step, every))
+        .map(|every| next_multiple_after(state.world.step, every) - state.world.step)
         .chain([
             observer
                 .next_look(state)
@@ -464,6 +461,18 @@ timeseries_every = 10
         fn finished(&mut self, _: &RunState) {
             self.finished += 1;
         }
+    }
+
+    #[test]
+    fn the_next_look_is_the_next_multiple_and_never_overflows() {
+        assert_eq!(next_multiple_after(0, 50), 50);
+        assert_eq!(next_multiple_after(49, 50), 50);
+        assert_eq!(next_multiple_after(50, 50), 100);
+        assert_eq!(next_multiple_after(7, 0), u64::MAX);
+        assert_eq!(next_multiple_after(u64::MAX - 1, 10), u64::MAX);
+        assert_eq!(batch_cap(1), 1000);
+        assert_eq!(batch_cap(1_000_000), 4);
+        assert_eq!(batch_cap(10_000_000), 1);
     }
 
     #[test]

@@ -23,7 +23,9 @@ pub use crate::observe::{
 pub use checkpoint::{
     ResumeError, Resumed, checkpoint_path, resume, resume_bytes, resume_dir, write_checkpoint,
 };
-pub use driver::{OnStep, OutputPlan, RunObserver, Stopping, drive, drive_observed};
+pub use driver::{
+    OnStep, OutputPlan, RunObserver, Stopping, drive, drive_observed, next_multiple_after,
+};
 pub use packing::compact_only;
 pub use state::RunState;
 

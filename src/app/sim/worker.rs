@@ -284,10 +284,9 @@ impl Sim {
             while done < u64::from(n) {
                 // The steps up to the next row or tessellation run at once.
                 let step = state.world.step;
-                let mut max = (u64::from(n) - done).min(50 - step % 50);
-                if tess_every > 0 {
-                    max = max.min(tess_every - step % tess_every);
-                }
+                let next = crate::run::next_multiple_after(step, 50)
+                    .min(crate::run::next_multiple_after(step, tess_every));
+                let max = (u64::from(n) - done).min(next - step);
                 let (going, calls) = if on {
                     state.advance_on_up_to(max)?
                 } else {
