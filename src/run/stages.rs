@@ -101,14 +101,15 @@ impl RunState {
     /// many calls of `advance`; returns whether the run goes on, and how many calls of
     /// `advance` it stood for.
     pub fn advance_up_to(&mut self, max: u64) -> Result<(bool, u64), RunError> {
-        let fixed = !matches!(
-            self.stages.get(self.stage),
-            None | Some(Stage::Compaction { .. } | Stage::ShearCompaction { .. })
-        );
-        let mut steps = if fixed && !self.finished {
-            max.min(self.stage_total.saturating_sub(self.stage_step))
-        } else {
-            1
+        let mut steps = match self.stages.get(self.stage) {
+            _ if self.finished => 1,
+            None | Some(Stage::ShearCompaction { .. }) => 1,
+            // The steps before the window's last only add the plate's stress to its sum; the
+            // last one, a single `advance`, decides.
+            Some(Stage::Compaction { window_steps, .. }) => {
+                max.min(window_steps.saturating_sub(self.window_n).saturating_sub(1))
+            }
+            Some(_) => max.min(self.stage_total.saturating_sub(self.stage_step)),
         };
         if let Some((at, _)) = self.inject_nan
             && at > self.world.step
@@ -118,16 +119,44 @@ impl RunState {
         if steps < 2 {
             return Ok((self.advance()?, 1));
         }
-        self.advance_world(steps)?;
+        if let Some(Stage::Compaction { .. }) = self.stages.get(self.stage) {
+            let (k, area) = self.window_plate();
+            let (mut sum, mut n) = (self.window_sum, self.window_n);
+            let result = self.advance_world_watching(steps, |plates| {
+                sum += plates[k].normal_stress(area);
+                n += 1;
+            });
+            (self.window_sum, self.window_n) = (sum, n);
+            result?;
+        } else {
+            self.advance_world(steps)?;
+        }
         self.inject_fault();
         Ok((!self.finished, steps))
+    }
+
+    /// The plate whose normal stress the compaction window averages, and the area it acts on.
+    fn window_plate(&self) -> (usize, f64) {
+        (
+            self.servo_plate.unwrap_or(1),
+            self.world.domain.area_normal_to(2),
+        )
     }
 
     /// `steps` steps of the world at once, counted in the stage. As in `advance`, a step that
     /// fails its checks is not counted.
     pub(super) fn advance_world(&mut self, steps: u64) -> Result<(), RunError> {
+        self.advance_world_watching(steps, |_| {})
+    }
+
+    /// [`advance_world`](Self::advance_world), handing `watch` the plates after each step.
+    fn advance_world_watching(
+        &mut self,
+        steps: u64,
+        watch: impl FnMut(&[crate::dem::walls::Plate]),
+    ) -> Result<(), RunError> {
         let first = self.world.step;
-        let result = self.world.advance(steps);
+        let result = self.world.advance_watching_plates(steps, watch);
         self.stage_step += self.world.step - first - result.is_err() as u64;
         Ok(result?)
     }
@@ -219,8 +248,7 @@ impl RunState {
         window_steps: u64,
         max_steps: u64,
     ) -> Result<bool, RunError> {
-        let k = self.servo_plate.unwrap_or(1);
-        let area = self.world.domain.area_normal_to(2);
+        let (k, area) = self.window_plate();
         let target = self.world.plates[k].servo.map_or(0.0, |s| s.pressure);
         self.window_sum += self.world.plates[k].normal_stress(area);
         self.window_n += 1;

@@ -446,46 +446,50 @@ fn advancing_many_steps_at_once_is_stepping_one_at_a_time() {
 
 #[test]
 fn the_driver_runs_quiet_steps_at_once_and_changes_no_bit() {
-    let start = sheared();
-    let run = |observer: &mut dyn run::RunObserver| {
-        let dir = tempfile::tempdir().unwrap();
-        let mut s = start.clone();
-        let plan = OutputPlan {
-            snapshot_every: 700,
-            ..quiet_plan(dir.path(), 50)
+    // From the start (through the compaction, whose window the plates feed step by step,
+    // into the shear), and from within the shear.
+    for (start, steps) in [(state(SMOKE), 8000u64), (sheared(), 4000)] {
+        let run = |observer: &mut dyn run::RunObserver| {
+            let dir = tempfile::tempdir().unwrap();
+            let mut s = start.clone();
+            let plan = OutputPlan {
+                snapshot_every: 700,
+                snapshot_shear_only: false,
+                ..quiet_plan(dir.path(), 50)
+            };
+            run::drive_observed(&mut s, &plan, Some(steps), observer).unwrap();
+            let snaps = std::fs::read_dir(dir.path())
+                .unwrap()
+                .filter(|e| {
+                    e.as_ref()
+                        .unwrap()
+                        .file_name()
+                        .to_string_lossy()
+                        .starts_with("snap.")
+                })
+                .count();
+            (s, snaps)
         };
-        run::drive_observed(&mut s, &plan, Some(4000), observer).unwrap();
-        let snaps = std::fs::read_dir(dir.path())
-            .unwrap()
-            .filter(|e| {
-                e.as_ref()
-                    .unwrap()
-                    .file_name()
-                    .to_string_lossy()
-                    .starts_with("snap.")
-            })
-            .count();
-        (s, snaps)
-    };
-    let mut calls = 0u64;
-    let (batched, snaps_batched) = run(&mut run::OnStep(|_| calls += 1, 1000));
-    let (stepwise, snaps_stepwise) = run(&mut run::OnStep(|_| {}, 1));
-    assert!(
-        calls < 4000 / 2,
-        "{calls} calls of the observer: the driver ran no steps at once"
-    );
-    assert_eq!(
-        batched.stage_kind(),
-        StageKind::Shear,
-        "the test must reach the shear"
-    );
-    assert_eq!(batched.world.step, stepwise.world.step);
-    assert_eq!(bits(&batched.world.pos), bits(&stepwise.world.pos));
-    assert_eq!(bits(&batched.world.vel), bits(&stepwise.world.vel));
-    assert_eq!(bits(&batched.world.omega), bits(&stepwise.world.omega));
-    assert_eq!(
-        format!("{:?}", batched.series),
-        format!("{:?}", stepwise.series)
-    );
-    assert_eq!(snaps_batched, snaps_stepwise);
+        let mut calls = 0u64;
+        let (batched, snaps_batched) = run(&mut run::OnStep(|_| calls += 1, 1000));
+        let (stepwise, snaps_stepwise) = run(&mut run::OnStep(|_| {}, 1));
+        assert!(
+            calls < steps / 2,
+            "{calls} calls of the observer: the driver ran no steps at once"
+        );
+        assert_eq!(
+            batched.stage_kind(),
+            StageKind::Shear,
+            "the test must end in the shear"
+        );
+        assert_eq!(batched.world.step, stepwise.world.step);
+        assert_eq!(bits(&batched.world.pos), bits(&stepwise.world.pos));
+        assert_eq!(bits(&batched.world.vel), bits(&stepwise.world.vel));
+        assert_eq!(bits(&batched.world.omega), bits(&stepwise.world.omega));
+        assert_eq!(
+            format!("{:?}", batched.series),
+            format!("{:?}", stepwise.series)
+        );
+        assert_eq!(snaps_batched, snaps_stepwise);
+    }
 }

@@ -257,8 +257,19 @@ impl World {
     /// the pairs' forces are stored only by the last step. The state is whole again when it
     /// returns, and after every step that runs the checks.
     pub fn advance(&mut self, steps: u64) -> Result<(), BlowUp> {
+        self.advance_watching_plates(steps, |_| {})
+    }
+
+    /// [`advance`](Self::advance), handing `watch` the plates after each step: they are whole
+    /// after every step (their forces, origins and servo velocities), unlike the grains.
+    pub fn advance_watching_plates(
+        &mut self,
+        steps: u64,
+        mut watch: impl FnMut(&[Plate]),
+    ) -> Result<(), BlowUp> {
         for k in 0..steps {
             self.step_then(k + 1 < steps)?;
+            watch(&self.plates);
         }
         debug_assert!(self.ws.ahead.is_none());
         Ok(())
