@@ -219,6 +219,14 @@ impl Carry {
         }
     }
 
+    /// Squared displacement of grain i, at `p`, from its reference `r`, less what the plate
+    /// displaced by `d` gives it: the grains' term of the rebuild test (no minimum image, as
+    /// grains are not wrapped between rebuilds).
+    #[inline(always)]
+    pub fn off2(&self, p: DVec3, r: DVec3, i: usize, d: DVec3) -> f64 {
+        (p - r - self.of(i, d)).length_squared()
+    }
+
     /// Squared bound on max|u| below which the list stays valid (negative: rebuild now).
     pub fn limit2(&self, skin: f64, d: DVec3) -> f64 {
         let limit = 0.5 * (skin - d.length() * self.reach_over_height);

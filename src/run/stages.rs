@@ -96,8 +96,9 @@ impl RunState {
         }
     }
 
-    /// Up to `max` steps at once where the stage logic looks at nothing between them (inside
-    /// a stage of fixed length), else one [`advance`](Self::advance). Bitwise the same as as
+    /// Up to `max` steps at once where the stage logic looks at nothing but the plates between
+    /// them (inside a stage of fixed length, or a compaction window), else one
+    /// [`advance`](Self::advance). Bitwise the same as as
     /// many calls of `advance`; returns whether the run goes on, and how many calls of
     /// `advance` it stood for.
     pub fn advance_up_to(&mut self, max: u64) -> Result<(bool, u64), RunError> {

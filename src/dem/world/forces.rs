@@ -20,16 +20,6 @@ use glam::DVec3;
 use rayon::prelude::*;
 use std::time::Instant;
 
-/// What the step after this one needs from its force stage, when it follows at once within
-/// [`World::advance`](super::World::advance) (the default: nothing is known, all is done).
-#[derive(Clone, Copy, Debug, Default)]
-pub(super) struct Then {
-    /// Give the grains the next step's first half kick and drift in the gather.
-    pub drift_ahead: bool,
-    /// Nothing reads the pairs' forces before the next evaluation, so they are not stored.
-    pub forces_unread: bool,
-}
-
 /// Per-pair output of the force stage, gathered per grain afterwards.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PairOut {
@@ -80,14 +70,16 @@ impl World {
     /// The force stage: pair forces, their gather per sphere (with the grains' second half kick
     /// when `kick`), then the walls (plane forces, plate totals).
     pub(super) fn force_stage(&mut self, kick: bool) -> ChunkStats {
-        self.force_stage_then(kick, Then::default())
+        self.force_stage_quiet(kick, false)
     }
 
-    /// [`force_stage`](Self::force_stage), told what the next step needs (see [`Then`]).
-    pub(super) fn force_stage_then(&mut self, kick: bool, then: Then) -> ChunkStats {
+    /// [`force_stage`](Self::force_stage); with `quiet` (another step follows at once, and
+    /// nothing reads this one's state), the pairs' forces are not stored and the gather may
+    /// give the grains the next step's first half kick and drift (see `integrate.rs`).
+    pub(super) fn force_stage_quiet(&mut self, kick: bool, quiet: bool) -> ChunkStats {
         self.fit_workspace();
         let t0 = Instant::now();
-        let store = !then.forces_unread;
+        let store = !quiet;
         let stats = match self.ledger.as_ref().map(|l| l.threshold) {
             None => self.pair_forces::<false>(0.0, store),
             Some(threshold) => self.pair_forces::<true>(threshold, true),
@@ -101,7 +93,7 @@ impl World {
         let t1 = Instant::now();
         self.stage_times.pairs += t1 - t0;
         let assumed = (kick
-            && then.drift_ahead
+            && quiet
             && self.ledger.is_none()
             && self.ws.carry.is_current(&self.nlist, self.pos.len()))
         .then(|| self.carried_ahead());
@@ -275,8 +267,7 @@ impl World {
                     // As in the drift stage: no wrapping between rebuilds.
                     ps[k] += *v * dt;
                     if have_ref {
-                        let u = ps[k] - reference[i] - carry.of(i, carried);
-                        worst = worst.max(u.length_squared());
+                        worst = worst.max(carry.off2(ps[k], reference[i], i, carried));
                     }
                 }
                 worst

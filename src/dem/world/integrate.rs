@@ -57,7 +57,6 @@ impl Ahead {
 }
 
 /// Half a velocity-Verlet kick of one grain (`h` = dt/2), the one formula of both kicks.
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn half_kick(
     v: &mut DVec3,
@@ -123,11 +122,10 @@ impl World {
                 let mut worst = 0.0f64;
                 for k in 0..p.len() {
                     let i = base + k;
-                    let (fi, ti) = (force[i], torque[i]);
                     half_kick(
                         &mut v[k],
                         &mut w[k],
-                        (fi, ti),
+                        (force[i], torque[i]),
                         (inv_mass[i], inv_inertia[i]),
                         h,
                         g,
@@ -136,8 +134,7 @@ impl World {
                     // No wrapping between rebuilds: pairs keep their frozen periodic image.
                     p[k] += v[k] * dt;
                     if have_ref {
-                        worst = worst
-                            .max((p[k] - reference[i] - carry.of(i, carried)).length_squared());
+                        worst = worst.max(carry.off2(p[k], reference[i], i, carried));
                     }
                 }
                 worst
@@ -160,7 +157,7 @@ impl World {
                 let base = c * CHUNK;
                 p.iter().enumerate().fold(0.0f64, |worst, (k, &pk)| {
                     let i = base + k;
-                    worst.max((pk - reference[i] - carry.of(i, carried)).length_squared())
+                    worst.max(carry.off2(pk, reference[i], i, carried))
                 })
             })
             .reduce(|| 0.0, f64::max)
@@ -173,12 +170,9 @@ impl World {
         if self.ws.carry.share.is_empty() || a >= self.pos.len() {
             return DVec3::ZERO;
         }
-        let v = match self.body[a] {
-            super::Body::Plate(k) => self.plates[k as usize].velocity,
-            super::Body::Free => self.vel[a],
-        };
+        // The anchor's velocity is its plate's, set by this step's move, before the servo.
         self.domain
-            .delta(self.nlist.reference[a], self.pos[a] + v * self.dt)
+            .delta(self.nlist.reference[a], self.pos[a] + self.vel[a] * self.dt)
     }
 
     /// Second half kick (used when plane walls add forces after the gather).

@@ -254,8 +254,8 @@ impl World {
     /// `steps` steps, bitwise the same as as many calls of [`step`](Self::step). As nothing
     /// looks at the state between two of them, one step's gather gives the grains the next
     /// step's first half kick and drift, saving a pass over them (see `integrate.rs`), and
-    /// the pairs' forces are stored only by the last step. The state is whole again when it
-    /// returns, and after every step that runs the checks.
+    /// the pairs' and grains' forces are not stored in between. The state is whole again
+    /// when it returns, and after every step that runs the checks.
     pub fn advance(&mut self, steps: u64) -> Result<(), BlowUp> {
         self.advance_watching_plates(steps, |_| {})
     }
@@ -289,11 +289,7 @@ impl World {
         let fused = self.planes.is_empty();
         // A step that runs the checks leaves the whole state: a failed one is shown as it is.
         let checked = (self.step + 1).is_multiple_of(self.limits.check_interval.max(1));
-        let then = forces::Then {
-            drift_ahead: more && !checked,
-            forces_unread: more && !checked,
-        };
-        let stats = self.force_stage_then(fused, then);
+        let stats = self.force_stage_quiet(fused, more && !checked);
         let t3 = Instant::now();
         // The velocities the plates moved at in this step's drift, before the servo sets new ones.
         let moved_at: Option<Vec<DVec3>> = self
