@@ -5,6 +5,8 @@
 //! and of the pair loop's geometry, in the same order (no fused multiply-adds: Rust never
 //! contracts them), and the branches of the scalar law (the no-attraction clamp, the three cases
 //! of the spring rotation, the Coulomb cap) become selects between values computed the same way.
+//! A value that no lane of a batch selects (the exact turn factor, the capped force) is not
+//! computed.
 //! So every lane is bitwise the scalar result; the tests below check it on random and edge
 //! cases, and the engine's tests check whole trajectories. The arrays are plain `[f64; LANES]`
 //! so that the compiler turns each operation into vector instructions of whatever width the
@@ -231,7 +233,17 @@ pub fn contact_lanes(p: &PairLanes, dt: f64) -> LaneOut {
     let projected = s - n.scale(sn);
     let e = sn * sn / len2;
     let series = Lanes::splat(1.0) + e * (half + Lanes::splat(0.375) * e);
-    let exact = (Lanes::splat(1.0) / (Lanes::splat(1.0) - e)).sqrt();
+    let exact = {
+        // Only a spring turned far out of the tangent plane needs the exact factor; one step's
+        // turn leaves e near 1e-9, so most batches skip its division and root.
+        let needed: Mask =
+            std::array::from_fn(|l| len2.0[l] != 0.0 && (1e-4..1.0 - 1e-12).contains(&e.0[l]));
+        if needed.iter().any(|&x| x) {
+            (Lanes::splat(1.0) / (Lanes::splat(1.0) - e)).sqrt()
+        } else {
+            Lanes::splat(0.0)
+        }
+    };
     let turned = V3::select(
         e.lt(Lanes::splat(1e-4)),
         projected.scale(series),
@@ -248,16 +260,21 @@ pub fn contact_lanes(p: &PairLanes, dt: f64) -> LaneOut {
     let trial = spring.scale(-ks) - v_t.scale(p.eta_t * quarter);
     let cap = p.mu * normal;
     let t2 = trial.dot(trial);
-    let capped = trial.scale(cap / t2.sqrt());
     let sliding = t2.gt(cap * cap);
-    let degenerate = t2.eq(zero);
-    let ft = V3::select(
-        sliding,
-        V3::select(degenerate, V3::default(), capped),
-        trial,
-    );
-    let spring_capped = V3::select(degenerate, spring, capped.scale(Lanes::splat(-1.0) / ks));
-    let spring = V3::select(sliding, spring_capped, spring);
+    // Most batches have no sliding lane, and skip the cap's root and divisions.
+    let (ft, spring) = if sliding.iter().any(|&x| x) {
+        let capped = trial.scale(cap / t2.sqrt());
+        let degenerate = t2.eq(zero);
+        let ft = V3::select(
+            sliding,
+            V3::select(degenerate, V3::default(), capped),
+            trial,
+        );
+        let spring_capped = V3::select(degenerate, spring, capped.scale(Lanes::splat(-1.0) / ks));
+        (ft, V3::select(sliding, spring_capped, spring))
+    } else {
+        (trial, spring)
+    };
     let g = n.cross(ft);
     LaneOut {
         f: force_n + ft,
@@ -326,7 +343,10 @@ mod tests {
     }
 
     /// Random touching pairs, with springs from zero to far beyond the cap, some along the
-    /// normal, some exactly zero, approaching and separating fast (the clamp).
+    /// normal, some exactly zero, approaching and separating fast (the clamp). Half the batches
+    /// are calm, as in steady flow (slow, springs in the tangent plane), with at most one wild
+    /// lane: so batches where no lane needs the exact turn or the cap are covered, and batches
+    /// where one lane alone does.
     #[test]
     fn every_lane_is_bitwise_the_scalar_law() {
         let m = Material::SEED;
@@ -336,10 +356,15 @@ mod tests {
         // Sticking, sliding, clamped normal force; spring turned by the series, exactly, or
         // dropped (along the normal); no spring.
         let mut seen = [0usize; 7];
+        // Batches with no lane, and with some lanes, that turn exactly or slide.
+        let mut batches = [0usize; 4];
         for _ in 0..4000 {
             let mut p = PairLanes::default();
             let mut want = vec![];
+            let calm = rng.gen_bool(0.5);
+            let wild_lane = rng.gen_range(0..2 * LANES);
             for l in 0..LANES {
+                let wild = !calm || l == wild_lane;
                 let ri = rng.gen_range(0.002..0.005);
                 let rj = rng.gen_range(0.002..0.005);
                 let dir = DVec3::new(
@@ -350,7 +375,11 @@ mod tests {
                 .normalize_or(DVec3::X);
                 let overlap = (ri + rj) * rng.gen_range(1e-6..2e-2);
                 let d = dir * (ri + rj - overlap);
-                let speed = [0.0, 1e-3, 0.1, 3.0][rng.gen_range(0..4)];
+                let speed = if wild {
+                    [0.0, 1e-3, 0.1, 3.0][rng.gen_range(0..4)]
+                } else {
+                    [0.0, 1e-6, 1e-4][rng.gen_range(0..3)]
+                };
                 let rv = |rng: &mut rand_chacha::ChaCha8Rng, s: f64| {
                     DVec3::new(
                         rng.gen_range(-s..s),
@@ -364,7 +393,9 @@ mod tests {
                     rv(&mut rng, 100.0 * speed + 1e-12),
                     rv(&mut rng, 100.0 * speed + 1e-12),
                 ];
-                let spring = match rng.gen_range(0..5) {
+                let tangent = dir.any_orthonormal_vector();
+                let spring = match if wild { rng.gen_range(0..5) } else { 5 } {
+                    5 => tangent * rng.gen_range(1e-9..1e-7) + dir * rng.gen_range(-1e-12..1e-12),
                     0 => DVec3::ZERO,
                     1 => dir * rng.gen_range(1e-7..1e-5),
                     2 => rv(&mut rng, 1e-3),
@@ -389,6 +420,13 @@ mod tests {
                 want.push(scalar(d, ri, rj, v, spring, &pp, dt));
             }
             let got = contact_lanes(&p, dt);
+            let exact = (0..LANES).any(|l| {
+                let s0 = p.spring.lane(l);
+                let e = s0.dot(dir_of(&p, l)).powi(2) / s0.length_squared();
+                s0 != DVec3::ZERO && (1e-4..1.0 - 1e-12).contains(&e)
+            });
+            batches[exact as usize] += 1;
+            batches[2 + want.iter().any(|w| w.sliding) as usize] += 1;
             for (l, w) in want.iter().enumerate() {
                 assert_eq!(bits(got.f.lane(l)), bits(w.f), "force, lane {l}");
                 assert_eq!(bits(got.ti.lane(l)), bits(w.ti), "torque i, lane {l}");
@@ -418,6 +456,10 @@ mod tests {
         assert!(
             seen.iter().all(|&c| c > 0),
             "every branch reached: {seen:?}"
+        );
+        assert!(
+            batches.iter().all(|&c| c > 100),
+            "batches with and without an exact turn, with and without a sliding lane: {batches:?}"
         );
     }
 }

@@ -3,10 +3,11 @@
 //!
 //! A block is walked in chunks of [`CHUNK`] listed pairs, each in four passes: a branch-free
 //! screen that keeps the touching pairs (and forgets the springs of pairs that opened), a
-//! gather of their inputs into lanes, the lane-wise law, and a scalar pass that adds the
-//! results into the block's slots in pair order, row sums flushed where the row changes. The
-//! sums are thus done in the order of the scalar loop, so forces, springs and trajectories are
-//! bitwise those of the scalar path.
+//! gather of their inputs into lanes, the lane-wise law on every full batch of lanes, and a
+//! scalar pass that adds those results into the block's slots in pair order, row sums flushed
+//! where the row changes. A chunk's last, partial batch is filled by the next chunk's contacts.
+//! The sums are thus done in the order of the scalar loop, so forces, springs and trajectories
+//! are bitwise those of the scalar path.
 
 use super::forces::{ChunkStats, PairContext};
 use super::kinds::ParamSource;
@@ -34,9 +35,13 @@ pub(super) struct LaneOutputs<'a> {
     pub spr: &'a mut [DVec3],
 }
 
-/// Pairs screened at a time; their contacts fill at most `CHUNK / LANES` batches.
+/// Pairs screened at a time.
 const CHUNK: usize = 64;
-const BATCHES: usize = CHUNK / LANES;
+/// The contact ring: a chunk's contacts, and up to `LANES - 1` held over from the chunks before
+/// (a power of two, so that a masked index needs no bounds check).
+const RING: usize = 128;
+const BATCHES: usize = RING / LANES;
+const _: () = assert!(RING.is_power_of_two() && RING >= CHUNK + LANES - 1);
 
 /// The running row sum and the block's statistics, carried across chunks.
 struct Adder {
@@ -49,19 +54,21 @@ struct Adder {
 }
 
 impl Adder {
-    /// Adds the chunk's `count` contacts in the scalar loop's order. The row sum goes into its
-    /// slot where the row changes; elsewhere +0 is added, which leaves a slot bitwise as it is
-    /// (a slot starts at +0 and sums never make −0 from it), so the loop needs no branch.
+    /// Adds the ring's contacts `from..to` (running counts) in the scalar loop's order. The
+    /// row sum goes into its slot where the row changes; elsewhere +0 is added, which leaves a
+    /// slot bitwise as it is (a slot starts at +0 and sums never make −0 from it), so the loop
+    /// needs no branch.
     #[inline(always)]
     fn add(
         &mut self,
         out: &mut LaneOutputs,
         (first_row, k0): (usize, usize),
         c: &Contacts,
-        count: usize,
+        (from, to): (usize, usize),
         store: bool,
     ) {
-        for m in 0..count {
+        for n in from..to {
+            let m = n & (RING - 1);
             let (res, l) = (&c.results[m / LANES], m % LANES);
             let row = c.row[m];
             let change = row != self.row;
@@ -88,7 +95,7 @@ impl Adder {
             }
             out.spr[k] = res.spring.lane(l);
         }
-        self.st.contacts += count;
+        self.st.contacts += to - from;
     }
 }
 
@@ -101,13 +108,14 @@ fn kept(v: DVec3, keep: bool) -> DVec3 {
     DVec3::new(f(v.x), f(v.y), f(v.z))
 }
 
-/// One chunk's touching pairs, in list order: where each sits, and their lanes.
+/// The block's touching pairs, in list order, on a ring indexed by their running count: where
+/// each sits, and their lanes. Contacts are evaluated a whole batch of lanes at a time, so a
+/// chunk's last, partial batch waits for the next chunk's contacts (only the block's last
+/// batch runs partly filled).
 struct Contacts {
-    g: [u32; CHUNK],
-    row: [u32; CHUNK],
-    lj: [u32; CHUNK],
-    d: [DVec3; CHUNK],
-    dist2: [f64; CHUNK],
+    g: [u32; RING],
+    row: [u32; RING],
+    lj: [u32; RING],
     /// The chunk's pairs that touched at the last evaluation and no longer do.
     opened: [u32; CHUNK],
     lanes: [PairLanes; BATCHES],
@@ -135,21 +143,22 @@ pub(super) fn block_lanes(
         st: ChunkStats::default(),
     };
     let mut c = Contacts {
-        g: [0; CHUNK],
-        row: [0; CHUNK],
-        lj: [0; CHUNK],
-        d: [DVec3::ZERO; CHUNK],
-        dist2: [0.0; CHUNK],
+        g: [0; RING],
+        row: [0; RING],
+        lj: [0; RING],
         opened: [0; CHUNK],
         lanes: [PairLanes::default(); BATCHES],
         results: [LaneOut::default(); BATCHES],
     };
+    // Running counts of contacts found, and of contacts evaluated and added.
+    let (mut n, mut done) = (0usize, 0usize);
     let mut g0 = g_lo;
     while g0 < g_hi {
         let g1 = (g0 + CHUNK).min(g_hi);
         // Screen: keep the touching pairs, and note the pairs that opened, without a branch
-        // (whether a pair touched before is as unpredictable as whether it touches now).
-        let (mut n, mut opened) = (0, 0);
+        // (whether a pair touched before is as unpredictable as whether it touches now). Each
+        // pair's offset is written into the next free lane, which only a touching pair keeps.
+        let (found, mut opened) = (n, 0);
         let touch = &mut out.touch[g0 - k0..g1 - k0];
         for ((g, pair), t) in (g0..g1).zip(&inp.pairs[g0..g1]).zip(touch) {
             let (i, j) = (pair.i as usize, pair.j as usize);
@@ -165,26 +174,26 @@ pub(super) fn block_lanes(
             c.opened[opened & (CHUNK - 1)] = (g - k0) as u32;
             opened += ((*t != 0) & !touching) as usize;
             *t = touching as u8;
-            let m = n & (CHUNK - 1);
+            let m = n & (RING - 1);
+            let (b, l) = (&mut c.lanes[m / LANES], m % LANES);
             c.g[m] = g as u32;
-            c.d[m] = d;
-            c.dist2[m] = dist2;
+            b.d.set_lane(l, d);
+            b.dist2.0[l] = dist2;
             n += touching as usize;
         }
         // An open contact forgets its tangential history.
         for &k in &c.opened[..opened] {
             out.spr[k as usize] = DVec3::ZERO;
         }
-        // Gather the contacts' inputs into lanes.
-        for m in 0..n {
+        // Gather the new contacts' other inputs into their lanes.
+        for n in found..n {
+            let m = n & (RING - 1);
             let (b, l) = (&mut c.lanes[m / LANES], m % LANES);
             let g = c.g[m] as usize;
             let pair = inp.pairs[g];
             let (i, j) = (pair.i as usize, pair.j as usize);
             c.row[m] = pair.i;
             c.lj[m] = inp.local_j[g];
-            b.d.set_lane(l, c.d[m]);
-            b.dist2.0[l] = c.dist2[m];
             b.ri.0[l] = inp.ctx.radius[i];
             b.rj.0[l] = inp.ctx.radius[j];
             b.vi.set_lane(l, inp.ctx.vel[i]);
@@ -199,15 +208,25 @@ pub(super) fn block_lanes(
             b.eta_t.0[l] = p.eta_t;
             b.mu.0[l] = p.mu;
         }
-        // The lanes past `n` hold earlier inputs or zeros: evaluated, never added.
-        for (r, b) in c.results.iter_mut().zip(&c.lanes).take(n.div_ceil(LANES)) {
-            *r = contact_lanes(b, inp.ctx.dt);
-        }
-        adder.add(out, (a, k0), &c, n, inp.store);
+        // Evaluate and add the full batches; the block's last pairs end the last batch.
+        let ready = if g1 == g_hi { n } else { n - n % LANES };
+        evaluate(&mut c, (done, ready), inp.ctx.dt);
+        adder.add(out, (a, k0), &c, (done, ready), inp.store);
+        done = ready;
         g0 = g1;
     }
     // The last row's sum.
     out.acc[adder.slot][0] += adder.fi;
     out.acc[adder.slot][1] += adder.ti;
     adder.st
+}
+
+/// The contact law on the batches that hold the ring's contacts `from..to` (`from` starts a
+/// batch). Lanes past `to` hold earlier inputs or zeros: evaluated, never added.
+#[inline(always)]
+fn evaluate(c: &mut Contacts, (from, to): (usize, usize), dt: f64) {
+    for b in (from / LANES)..to.div_ceil(LANES) {
+        let k = b & (BATCHES - 1);
+        c.results[k] = contact_lanes(&c.lanes[k], dt);
+    }
 }
