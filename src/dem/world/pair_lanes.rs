@@ -123,7 +123,39 @@ struct Contacts {
 }
 
 /// One block: its pairs `g_lo..g_hi` of the list, its first row `a` (its first own slot).
+///
+/// A build for a generic x86-64 CPU (the portable binary) still runs the loop with 256-bit
+/// vectors where the CPU has AVX2. The same operations in the same order give the same bits:
+/// Rust never fuses a multiply and an add.
 pub(super) fn block_lanes(
+    inp: &LaneInputs,
+    out: &mut LaneOutputs,
+    a: usize,
+    range: (usize, usize),
+) -> ChunkStats {
+    #[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        return unsafe { block_lanes_avx2(inp, out, a, range) };
+    }
+    block_lanes_here(inp, out, a, range)
+}
+
+/// [`block_lanes`] compiled for AVX2.
+#[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
+#[target_feature(enable = "avx2")]
+fn block_lanes_avx2(
+    inp: &LaneInputs,
+    out: &mut LaneOutputs,
+    a: usize,
+    range: (usize, usize),
+) -> ChunkStats {
+    block_lanes_here(inp, out, a, range)
+}
+
+/// [`block_lanes`] compiled for the build's target.
+#[inline(always)]
+fn block_lanes_here(
     inp: &LaneInputs,
     out: &mut LaneOutputs,
     a: usize,
