@@ -235,7 +235,7 @@ pub fn contact_lanes(p: &PairLanes, dt: f64) -> LaneOut {
     let series = Lanes::splat(1.0) + e * (half + Lanes::splat(0.375) * e);
     let exact = {
         // Only a spring turned far out of the tangent plane needs the exact factor; one step's
-        // turn leaves e near 1e-9, so most batches skip its division and root.
+        // turn leaves e far below 1e-4, so most batches skip its division and root.
         let needed: Mask =
             std::array::from_fn(|l| len2.0[l] != 0.0 && (1e-4..1.0 - 1e-12).contains(&e.0[l]));
         if needed.iter().any(|&x| x) {

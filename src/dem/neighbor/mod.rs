@@ -244,6 +244,29 @@ mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
 
+    /// The pairs (i < j) within reach by the minimum image, by brute force.
+    fn brute_force(domain: &Domain, pos: &[DVec3], radius: &[f64], skin: f64) -> Vec<(u32, u32)> {
+        let mut brute = Vec::new();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                let reach = radius[i] + radius[j] + skin;
+                if domain.delta(pos[i], pos[j]).length_squared() < reach * reach {
+                    brute.push((i as u32, j as u32));
+                }
+            }
+        }
+        brute
+    }
+
+    /// Each listed pair's frozen image reproduces its minimum-image vector.
+    fn assert_images_are_minimum(nl: &NeighborList, domain: &Domain, pos: &[DVec3]) {
+        for p in &nl.pairs {
+            let (i, j) = (p.i as usize, p.j as usize);
+            let d = pos[j] - pos[i] + nl.shifts[p.image as usize];
+            assert!((d - domain.delta(pos[i], pos[j])).length() < 1e-12);
+        }
+    }
+
     #[test]
     fn cell_list_matches_brute_force_with_periodic_axes() {
         let domain = Domain {
@@ -267,23 +290,10 @@ mod tests {
             .collect();
         let mut nl = NeighborList::new(0.0005);
         nl.build(&domain, &pos, &radius, |_, _| true);
-        let mut brute = Vec::new();
-        for i in 0..n {
-            for j in i + 1..n {
-                let reach = radius[i] + radius[j] + 0.0005;
-                if domain.delta(pos[i], pos[j]).length_squared() < reach * reach {
-                    brute.push((i as u32, j as u32));
-                }
-            }
-        }
+        let brute = brute_force(&domain, &pos, &radius, 0.0005);
         let got: Vec<(u32, u32)> = nl.pairs.iter().map(|p| (p.i, p.j)).collect();
         assert_eq!(got, brute);
-        // The frozen image reproduces the minimum-image vector.
-        for p in &nl.pairs {
-            let (i, j) = (p.i as usize, p.j as usize);
-            let d = pos[j] - pos[i] + nl.shifts[p.image as usize];
-            assert!((d - domain.delta(pos[i], pos[j])).length() < 1e-12);
-        }
+        assert_images_are_minimum(&nl, &domain, &pos);
         assert_eq!(nl.find(brute[3].0 as usize, brute[3].1), Some(3));
     }
 
@@ -326,23 +336,11 @@ mod tests {
                 .collect();
             let mut nl = NeighborList::new(0.0005);
             nl.build(&domain, &pos, &radius, |_, _| true);
-            let mut brute = Vec::new();
-            for i in 0..n {
-                for j in i + 1..n {
-                    let reach = radius[i] + radius[j] + 0.0005;
-                    if domain.delta(pos[i], pos[j]).length_squared() < reach * reach {
-                        brute.push((i as u32, j as u32));
-                    }
-                }
-            }
+            let brute = brute_force(&domain, &pos, &radius, 0.0005);
             let got: Vec<(u32, u32)> = nl.pairs.iter().map(|p| (p.i, p.j)).collect();
             assert_eq!(got, brute, "box {lx} × {ly}, spheres outside: {outside}");
             assert!(brute.len() > 100);
-            for p in &nl.pairs {
-                let (i, j) = (p.i as usize, p.j as usize);
-                let d = pos[j] - pos[i] + nl.shifts[p.image as usize];
-                assert!((d - domain.delta(pos[i], pos[j])).length() < 1e-12);
-            }
+            assert_images_are_minimum(&nl, &domain, &pos);
         }
     }
 }
