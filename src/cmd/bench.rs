@@ -50,6 +50,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
 fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Result<()> {
     // The 1-thread run steps a copy, the 2-thread run the original: one state fewer in memory,
     // and only the final positions are kept for the comparison.
+    println!(
+        "{label}: lane pair loop on {}",
+        crate::dem::world::lane_instructions()
+    );
     let mut finals = vec![];
     let mut original = Some(world);
     for threads in [1usize, 2] {

@@ -26,6 +26,7 @@ mod tests;
 mod workspace;
 
 pub use forces::PairOut;
+pub use pair_lanes::lane_instructions;
 
 use super::contact::PairParams;
 use super::domain::Domain;

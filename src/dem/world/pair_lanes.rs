@@ -141,6 +141,28 @@ pub(super) fn block_lanes(
     block_lanes_here(inp, out, a, range)
 }
 
+/// The instruction set the lane loop runs with in this process, for benchmark figures.
+pub fn lane_instructions() -> &'static str {
+    if cfg!(target_feature = "avx512f") {
+        "AVX-512 (built for it)"
+    } else if cfg!(target_feature = "avx2") {
+        "AVX2 (built for it)"
+    } else if avx2_at_run_time() {
+        "AVX2 (found at run time)"
+    } else if cfg!(target_arch = "x86_64") {
+        "SSE2"
+    } else {
+        "the build target's"
+    }
+}
+
+fn avx2_at_run_time() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    return std::arch::is_x86_feature_detected!("avx2");
+    #[cfg(not(target_arch = "x86_64"))]
+    return false;
+}
+
 /// [`block_lanes`] compiled for AVX2.
 #[cfg(all(target_arch = "x86_64", not(target_feature = "avx2")))]
 #[target_feature(enable = "avx2")]
