@@ -368,6 +368,20 @@ fn lane_and_scalar_pair_loops_give_the_same_trajectory() {
     assert_eq!(bits(&lanes.omega), bits(&scalar.omega));
     assert_eq!(bits(&lanes.springs), bits(&scalar.springs));
     assert_eq!(bits(&lanes.force), bits(&scalar.force));
+    // The loops' statistics agree too: the contact count, and the deepest overlap with its
+    // pair, as the overlap check reports them once its limit is below every contact's.
+    assert_eq!(lanes.last_contacts, scalar.last_contacts);
+    let deepest = |mut w: fivefold::dem::World| {
+        w.limits.max_overlap_ratio = 1e-12;
+        w.limits.check_interval = 1;
+        w.step().unwrap_err()
+    };
+    let (a, b) = (deepest(lanes), deepest(scalar));
+    assert!(
+        matches!(a, fivefold::dem::stability::BlowUp::Overlap { .. }),
+        "{a:?}"
+    );
+    assert_eq!(a, b);
 }
 
 /// The smoke cell driven into its shear stage, where the servo moves the plate and the plate

@@ -41,7 +41,12 @@ const CHUNK: usize = 64;
 /// (a power of two, so that a masked index needs no bounds check).
 const RING: usize = 128;
 const BATCHES: usize = RING / LANES;
-const _: () = assert!(RING.is_power_of_two() && RING >= CHUNK + LANES - 1);
+const _: () = assert!(
+    RING.is_power_of_two()
+        && RING >= CHUNK + LANES - 1
+        && RING.is_multiple_of(LANES)
+        && BATCHES.is_power_of_two()
+);
 
 /// The running row sum and the block's statistics, carried across chunks.
 struct Adder {
@@ -144,13 +149,13 @@ pub(super) fn block_lanes(
 /// The instruction set the lane loop runs with in this process, for benchmark figures.
 pub fn lane_instructions() -> &'static str {
     if cfg!(target_feature = "avx512f") {
-        "AVX-512 (built for it)"
+        "a build with AVX-512F enabled"
     } else if cfg!(target_feature = "avx2") {
-        "AVX2 (built for it)"
+        "a build with AVX2 enabled"
     } else if avx2_at_run_time() {
-        "AVX2 (found at run time)"
+        "AVX2, found at run time"
     } else if cfg!(target_arch = "x86_64") {
-        "SSE2"
+        "x86-64 without AVX2"
     } else {
         "the build target's"
     }
@@ -240,8 +245,8 @@ fn block_lanes_here(
             out.spr[k as usize] = DVec3::ZERO;
         }
         // Gather the new contacts' other inputs into their lanes.
-        for n in found..n {
-            let m = n & (RING - 1);
+        for q in found..n {
+            let m = q & (RING - 1);
             let (b, l) = (&mut c.lanes[m / LANES], m % LANES);
             let g = c.g[m] as usize;
             let pair = inp.pairs[g];
@@ -276,7 +281,7 @@ fn block_lanes_here(
 }
 
 /// The contact law on the batches that hold the ring's contacts `from..to` (`from` starts a
-/// batch). Lanes past `to` hold earlier inputs or zeros: evaluated, never added.
+/// batch). Lanes past `to` hold a mix of stale inputs or zeros: evaluated, never added.
 #[inline(always)]
 fn evaluate(c: &mut Contacts, (from, to): (usize, usize), dt: f64) {
     for b in (from / LANES)..to.div_ceil(LANES) {
