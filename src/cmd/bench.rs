@@ -48,12 +48,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
 
 /// Times `steps` steps of clones of `world` on 1 and 2 threads; prints particle-steps/s.
 fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Result<()> {
-    // The 1-thread run steps a copy, the 2-thread run the original: one state fewer in memory,
-    // and only the final positions are kept for the comparison.
     println!(
         "{label}: lane pair loop on {}",
         crate::dem::world::lane_instructions()
     );
+    // The 1-thread run steps a copy, the 2-thread run the original: one state fewer in memory,
+    // and only the final positions are kept for the comparison.
     let mut finals = vec![];
     let mut original = Some(world);
     for threads in [1usize, 2] {

@@ -5,7 +5,7 @@
 //! slots, so the parallel loop writes nothing shared; each sphere then sums its slots in
 //! ascending block order, so the forces are bitwise the same whatever the thread count.
 
-use super::integrate::{Ahead, half_kick};
+use super::integrate::Ahead;
 use super::kinds::ParamSource;
 use super::pair_lanes::{LaneInputs, LaneOutputs, block_lanes};
 use super::{PairKernel, World};
@@ -219,9 +219,7 @@ impl World {
         let plan = &self.ws.blocks;
         let acc = &self.ws.acc;
         let n_free = self.n_free;
-        let (h, dt) = (0.5 * self.dt, self.dt);
-        let g = self.gravity;
-        let rotation = self.rotation;
+        let step_kick = self.kick_of_step();
         let (inv_mass, inv_inertia) = (&self.inv_mass, &self.inv_inertia);
         let reference = &self.nlist.reference;
         let have_ref = reference.len() == self.pos.len();
@@ -259,13 +257,10 @@ impl World {
                 }
                 for k in 0..fs.len().min(n_free.saturating_sub(base)) {
                     let i = base + k;
-                    let (v, w) = (&mut vs[k], &mut ws[k]);
                     let (ft, mass) = ((fs[k], ts[k]), (inv_mass[i], inv_inertia[i]));
-                    half_kick(v, w, ft, mass, h, g, rotation);
+                    step_kick.half(&mut vs[k], &mut ws[k], ft, mass);
                     let Some(carried) = ahead else { continue };
-                    half_kick(v, w, ft, mass, h, g, rotation);
-                    // As in the drift stage: no wrapping between rebuilds.
-                    ps[k] += *v * dt;
+                    step_kick.half_then_drift((&mut ps[k], &mut vs[k], &mut ws[k]), ft, mass);
                     if have_ref {
                         worst = worst.max(carry.off2(ps[k], reference[i], i, carried));
                     }

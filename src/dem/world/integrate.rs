@@ -56,24 +56,58 @@ impl Ahead {
     }
 }
 
-/// Half a velocity-Verlet kick of one grain (`h` = dt/2), the one formula of both kicks.
-#[inline(always)]
-pub(super) fn half_kick(
-    v: &mut DVec3,
-    w: &mut DVec3,
-    (f, t): (DVec3, DVec3),
-    (inv_mass, inv_inertia): (f64, f64),
+/// What a half velocity-Verlet kick needs besides the grain: half the step, gravity, and
+/// whether spins are integrated.
+#[derive(Clone, Copy)]
+pub(super) struct Kick {
     h: f64,
+    dt: f64,
     g: DVec3,
     rotation: bool,
-) {
-    *v += h * (f * inv_mass + g);
-    if rotation {
-        *w += h * t * inv_inertia;
+}
+
+impl Kick {
+    /// Half a kick of one grain, the one formula of both kicks.
+    #[inline(always)]
+    pub fn half(
+        &self,
+        v: &mut DVec3,
+        w: &mut DVec3,
+        (f, t): (DVec3, DVec3),
+        (inv_mass, inv_inertia): (f64, f64),
+    ) {
+        *v += self.h * (f * inv_mass + self.g);
+        if self.rotation {
+            *w += self.h * t * inv_inertia;
+        }
+    }
+
+    /// A step's first half for one grain: half a kick, then the drift. The drift stage and a
+    /// drift done ahead by the gather both call it, so both give the same bits.
+    #[inline(always)]
+    pub fn half_then_drift(
+        &self,
+        (p, v, w): (&mut DVec3, &mut DVec3, &mut DVec3),
+        ft: (DVec3, DVec3),
+        mass: (f64, f64),
+    ) {
+        self.half(v, w, ft, mass);
+        // No wrapping between rebuilds: pairs keep their frozen periodic image.
+        *p += *v * self.dt;
     }
 }
 
 impl World {
+    /// This step's kick.
+    pub(super) fn kick_of_step(&self) -> Kick {
+        Kick {
+            h: 0.5 * self.dt,
+            dt: self.dt,
+            g: self.gravity,
+            rotation: self.rotation,
+        }
+    }
+
     /// The step's first half: the plates move, the grains get their first half kick and
     /// drift (unless the last gather gave it, `ahead`); returns how far they moved for the
     /// rebuild test.
@@ -101,11 +135,8 @@ impl World {
     /// First half kick and drift in one pass; returns the largest squared displacement of a
     /// grain since the neighbour list was built, less what the carrying plate gives it.
     pub(super) fn kick_drift(&mut self, carried: DVec3) -> f64 {
-        let h = 0.5 * self.dt;
-        let dt = self.dt;
+        let kick = self.kick_of_step();
         let n = self.n_free;
-        let g = self.gravity;
-        let rotation = self.rotation;
         let reference = &self.nlist.reference;
         let have_ref = reference.len() == self.pos.len();
         let carry = &self.ws.carry;
@@ -122,17 +153,11 @@ impl World {
                 let mut worst = 0.0f64;
                 for k in 0..p.len() {
                     let i = base + k;
-                    half_kick(
-                        &mut v[k],
-                        &mut w[k],
+                    kick.half_then_drift(
+                        (&mut p[k], &mut v[k], &mut w[k]),
                         (force[i], torque[i]),
                         (inv_mass[i], inv_inertia[i]),
-                        h,
-                        g,
-                        rotation,
                     );
-                    // No wrapping between rebuilds: pairs keep their frozen periodic image.
-                    p[k] += v[k] * dt;
                     if have_ref {
                         worst = worst.max(carry.off2(p[k], reference[i], i, carried));
                     }
@@ -177,10 +202,8 @@ impl World {
 
     /// Second half kick (used when plane walls add forces after the gather).
     pub(super) fn kick(&mut self) {
-        let h = 0.5 * self.dt;
+        let kick = self.kick_of_step();
         let n = self.n_free;
-        let g = self.gravity;
-        let rotation = self.rotation;
         let (force, torque, inv_mass, inv_inertia) =
             (&self.force, &self.torque, &self.inv_mass, &self.inv_inertia);
         self.vel[..n]
@@ -190,14 +213,11 @@ impl World {
             .for_each(|(c, (v, w))| {
                 for k in 0..v.len() {
                     let i = c * CHUNK + k;
-                    half_kick(
+                    kick.half(
                         &mut v[k],
                         &mut w[k],
                         (force[i], torque[i]),
                         (inv_mass[i], inv_inertia[i]),
-                        h,
-                        g,
-                        rotation,
                     );
                 }
             });
