@@ -82,7 +82,7 @@ fn time_threads(label: &str, world: World, steps: u64, shake: Option<f64>) -> Re
             for _ in 1..20 {
                 w.step()?;
             }
-            w.stage_times = Default::default();
+            w.reset_stage_times();
             let builds0 = w.nlist.builds;
             // Three consecutive thirds, each timed: the machine is shared, so the spread of
             // the thirds (min–max) is printed beside the whole run's figure.
@@ -191,26 +191,26 @@ const MAX_BUILT_BOX: usize = 25_000;
 /// A dense (φ ≈ 0.6), shaken, periodic box of about `grains` bi-disperse seed grains. Up to
 /// [`MAX_BUILT_BOX`] grains it is built by compression ([`compressed_box`]); beyond, one such box
 /// of `grains / k³` grains is built and copied k × k × k times, which keeps the set-up linear in
-/// N and short (the copies are exact, the box being periodic on every axis). Returns the box and
-/// how it was made.
+/// N and short (the copies are exact, the box being periodic on every axis). Either way the
+/// grains then get fresh Gaussian velocities ([`tiled`]). Returns the box and how it was made.
 pub fn dense_box(grains: usize) -> Result<(World, String)> {
     let k = copies_per_axis(grains);
     let base_grains = (grains as f64 / (k * k * k) as f64).round().max(1.0) as usize;
     let t = Instant::now();
     let base = compressed_box(base_grains)?;
     let t_base = t.elapsed().as_secs_f64();
-    if k == 1 {
-        return Ok((base, format!("built by compression in {t_base:.1} s")));
-    }
     let t = Instant::now();
+    // Even one copy takes fresh velocities, so that boxes of every size start alike.
     let w = tiled(&base, k);
-    Ok((
-        w,
+    let how = if k == 1 {
+        format!("built by compression in {t_base:.1} s")
+    } else {
         format!(
             "{k}×{k}×{k} copies of a {base_grains}-grain box built by compression in {t_base:.1} s; copying and the first neighbour build {:.1} s",
             t.elapsed().as_secs_f64()
-        ),
-    ))
+        )
+    };
+    Ok((w, how))
 }
 
 /// The fewest copies per axis k such that a box of `grains / k³` grains can be compressed.

@@ -390,6 +390,11 @@ impl World {
         Ok(())
     }
 
+    /// Zeroes the stage clocks (benchmarks time a slice of steps from here).
+    pub fn reset_stage_times(&mut self) {
+        self.stage_times = StageTimes::default();
+    }
+
     /// Translational + rotational kinetic energy of the free grains, summed in fixed chunks.
     pub fn kinetic_energy(&self) -> f64 {
         let n = self.n_free;
