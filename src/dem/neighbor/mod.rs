@@ -200,25 +200,46 @@ impl NeighborList {
                 (flat, lens)
             })
             .collect();
+        // The rows in place, in parallel: each chunk writes its own run of pairs and row ends
+        // (the vectors keep their capacity from build to build, so no fresh pages are faulted).
+        let total: usize = chunks.iter().map(|(flat, _)| flat.len()).sum();
+        let blank = Pair {
+            i: 0,
+            j: 0,
+            image: NO_SHIFT,
+        };
         self.pairs.clear();
+        self.pairs.resize(total, blank);
         self.row_start.clear();
-        self.row_start.reserve(n + 1);
-        self.row_start.push(0);
-        let mut i = 0u32;
-        for (flat, lens) in &chunks {
+        self.row_start.resize(n + 1, 0);
+        let mut parts = Vec::with_capacity(chunks.len());
+        let (mut pairs_left, mut rows_left) = (&mut self.pairs[..], &mut self.row_start[1..]);
+        let mut first = 0usize;
+        for (c, (flat, lens)) in chunks.iter().enumerate() {
+            let (p, rest) = std::mem::take(&mut pairs_left).split_at_mut(flat.len());
+            pairs_left = rest;
+            let (r, rest) = std::mem::take(&mut rows_left).split_at_mut(lens.len());
+            rows_left = rest;
+            parts.push((c, first, p, r));
+            first += flat.len();
+        }
+        parts.into_par_iter().for_each(|(c, first, p, r)| {
+            let (flat, lens) = &chunks[c];
             let mut at = 0usize;
-            for &len in lens {
-                self.pairs
-                    .extend(flat[at..at + len as usize].iter().map(|&j| Pair {
+            for (k, &len) in lens.iter().enumerate() {
+                let i = (c * ROWS + k) as u32;
+                let end = at + len as usize;
+                for (dst, &j) in p[at..end].iter_mut().zip(&flat[at..end]) {
+                    *dst = Pair {
                         i,
                         j: j & INDEX_MASK,
                         image: (j >> IMAGE_SHIFT) as u8,
-                    }));
-                at += len as usize;
-                self.row_start.push(self.pairs.len() as u32);
-                i += 1;
+                    };
+                }
+                at = end;
+                r[k] = (first + at) as u32;
             }
-        }
+        });
         self.reference.clear();
         self.reference.extend_from_slice(pos);
         self.builds += 1;

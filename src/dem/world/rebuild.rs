@@ -90,10 +90,15 @@ impl World {
                 self.pos[plate.first + k] = domain.wrap(plate.origin + plate.offsets[k]);
             }
         }
+        // The old list is read while the new one is built into the spare's memory.
         let old = if self.tangential {
+            let spare = &mut self.ws.spare;
             Some((
-                std::mem::take(&mut self.nlist.pairs),
-                std::mem::take(&mut self.nlist.row_start),
+                std::mem::replace(&mut self.nlist.pairs, std::mem::take(&mut spare.pairs)),
+                std::mem::replace(
+                    &mut self.nlist.row_start,
+                    std::mem::take(&mut spare.row_start),
+                ),
                 std::mem::take(&mut self.springs),
             ))
         } else {
@@ -126,8 +131,8 @@ impl World {
                     .map(|k| s + k)
             };
             let perm = perm.as_deref();
-            self.springs = self
-                .nlist
+            let mut springs = std::mem::take(&mut self.ws.spare.springs);
+            self.nlist
                 .pairs
                 .par_iter()
                 .map(|p| {
@@ -140,7 +145,13 @@ impl World {
                     };
                     find(a as usize, b).map_or(DVec3::ZERO, |k| old_springs[k])
                 })
-                .collect();
+                .collect_into_vec(&mut springs);
+            self.springs = springs;
+            self.ws.spare = super::workspace::Spare {
+                pairs: old_pairs,
+                row_start: old_rows,
+                springs: old_springs,
+            };
         }
         // Surviving springs sit at new indices: let the next evaluation check them all.
         self.ws.reset_touch(self.nlist.pairs.len());

@@ -191,12 +191,17 @@ fn kind_table_matches_per_pair_constants() {
 /// A small frictional gas (its first build leaves the grains in insertion order when
 /// `sorted` is false).
 fn gas(sorted: bool) -> World {
+    lattice(sorted, 2.3)
+}
+
+/// [`gas`] with its grains `spacing` radii apart.
+fn lattice(sorted: bool, spacing: f64) -> World {
     let mut w = world(Material::SEED);
     let mut k = 0;
     for x in 0..4 {
         for y in 0..4 {
             for z in 0..4 {
-                let p = DVec3::new(x as f64, y as f64, z as f64) * 2.3 * R + DVec3::splat(R);
+                let p = DVec3::new(x as f64, y as f64, z as f64) * spacing * R + DVec3::splat(R);
                 let s = if k % 3 == 0 { 1.0 } else { -1.0 };
                 let v = DVec3::new(0.3 * s, 0.1 * (k % 5) as f64, -0.2 * s);
                 let r = if k % 2 == 0 { R } else { 0.9 * R };
@@ -267,4 +272,34 @@ fn a_loaded_world_steps_as_the_uninterrupted_one() {
     for k in 0..w.nlist.pairs.len() {
         assert_eq!(w.pair_force(k), back.pair_force(k), "pair {k}");
     }
+}
+
+/// A rebuild that refills the memory of the list before last (whatever it holds) gives the
+/// same list, springs and trajectory as one into fresh memory (a copy starts without spares).
+#[test]
+fn rebuilds_into_reused_memory_step_as_rebuilds_into_fresh_memory() {
+    let mut w = lattice(true, 2.05);
+    for _ in 0..3 {
+        w.advance(300).unwrap();
+        w.rebuild_neighbors();
+    }
+    assert!(w.ws.spare.pairs.capacity() > 0 && w.ws.spare.springs.capacity() > 0);
+    let mut fresh = w.clone();
+    assert_eq!(fresh.ws.spare.pairs.capacity(), 0);
+    let builds = w.nlist.builds;
+    for _ in 0..4 {
+        for v in [&mut w, &mut fresh] {
+            v.advance(300).unwrap();
+            v.rebuild_neighbors();
+        }
+    }
+    assert_eq!(w.nlist.builds, builds + 4);
+    assert!(
+        w.springs.iter().any(|s| *s != DVec3::ZERO),
+        "some springs are loaded"
+    );
+    assert_eq!(
+        bincode::serialize(&w).unwrap(),
+        bincode::serialize(&fresh).unwrap()
+    );
 }

@@ -9,7 +9,7 @@ use super::kinds::PairConstants;
 use crate::dem::blocks::PairBlocks;
 use crate::dem::ledger::LedgerPair;
 use crate::dem::material::Material;
-use crate::dem::neighbor::{Carry, NeighborList};
+use crate::dem::neighbor::{Carry, NeighborList, Pair};
 use glam::DVec3;
 
 #[derive(Clone, Debug, Default)]
@@ -34,6 +34,25 @@ pub struct Workspace {
     /// The grains' displacement measure of a drift done ahead by the last gather (only
     /// between two steps of [`World::advance`](super::World::advance)).
     pub ahead: Option<Ahead>,
+    /// The list and springs of the build before last, whose memory the next rebuild refills.
+    pub spare: Spare,
+}
+
+/// Buffers a rebuild writes the new list and springs into while it reads the old ones: kept
+/// from rebuild to rebuild, so that a big list does not fault in fresh pages each time (above
+/// 32 MB the system allocator maps new memory for every allocation).
+#[derive(Debug, Default)]
+pub struct Spare {
+    pub pairs: Vec<Pair>,
+    pub row_start: Vec<u32>,
+    pub springs: Vec<DVec3>,
+}
+
+/// Only capacity: a copy starts without it.
+impl Clone for Spare {
+    fn clone(&self) -> Spare {
+        Spare::default()
+    }
 }
 
 impl Workspace {
@@ -56,8 +75,13 @@ impl Workspace {
         }
         if !self.blocks.is_current(nlist, n) {
             self.blocks = PairBlocks::build(nlist, n);
-            self.acc.clear();
-            self.acc.resize(self.blocks.slots(), [DVec3::ZERO; 2]);
+            // Every block zeroes its slots before it adds to them, so only the length matters.
+            let slots = self.blocks.slots();
+            if self.acc.len() > slots {
+                self.acc.truncate(slots);
+            } else {
+                self.acc.resize(slots, [DVec3::ZERO; 2]);
+            }
         }
     }
 
