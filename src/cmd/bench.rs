@@ -203,7 +203,10 @@ pub fn dense_box(grains: usize) -> Result<(World, String)> {
     // Even one copy takes fresh velocities, so that boxes of every size start alike.
     let w = tiled(&base, k);
     let how = if k == 1 {
-        format!("built by compression in {t_base:.1} s")
+        format!(
+            "built by compression in {t_base:.1} s; fresh velocities and the first neighbour build {:.1} s",
+            t.elapsed().as_secs_f64()
+        )
     } else {
         format!(
             "{k}×{k}×{k} copies of a {base_grains}-grain box built by compression in {t_base:.1} s; copying and the first neighbour build {:.1} s",

@@ -5,7 +5,8 @@
 //! Both boxes are built alike (compressed, fresh Gaussian velocities) and step the same number of
 //! steps in every round, so that they stay the same age: a shaken box rebuilds its neighbour list
 //! less often as it ages, and a box that had run many more steps would look cheaper per step for
-//! that reason alone.
+//! that reason alone. The small box's slice is short, so it is run several times from the same
+//! state and its median taken.
 
 use super::bench::{SHAKE_SPEED, advance_shaken, dense_box};
 use crate::dem::World;
@@ -17,6 +18,8 @@ use std::time::Instant;
 const SMALL: usize = 20_000;
 /// Rounds of one slice of each box.
 const ROUNDS: usize = 5;
+/// Times the small box's slice is run in a round, from the same state.
+const REPEATS: usize = 5;
 /// The target: the big box's rate at least this share of the small box's.
 const THRESHOLD: f64 = 0.8;
 
@@ -33,7 +36,7 @@ pub(super) fn scaling(steps: u64, grains: usize) -> Result<()> {
     let t = Instant::now();
     let (mut big, how) = dense_box(grains)?;
     println!(
-        "scaling: {grains}-grain box ready in {:.1} s ({how}); reference {SMALL} grains; {steps} steps of each a round",
+        "scaling: {grains}-grain box ready in {:.1} s ({how}); reference {SMALL} grains; {steps} steps of each a round, the reference's {REPEATS} times from the same state",
         t.elapsed().as_secs_f64()
     );
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build()?;
@@ -47,7 +50,7 @@ pub(super) fn scaling(steps: u64, grains: usize) -> Result<()> {
             }
             let (mut ratios, mut ss, mut bs) = (vec![], vec![], vec![]);
             for round in 1..=ROUNDS {
-                let s = Slice::time(&mut small, steps)?;
+                let s = Slice::repeated(&mut small, steps)?;
                 let b = Slice::time(&mut big, steps)?;
                 ratios.push(b.rate / s.rate);
                 println!(
@@ -108,6 +111,21 @@ impl Slice {
             rebuilds_per_100: (w.nlist.builds - builds) as f64 * 100.0 / steps as f64,
             stages_ns: [ns(pairs), ns(merge), ns(neighbors), ns(integrate)],
         })
+    }
+}
+
+impl Slice {
+    /// [`Slice::time`] [`REPEATS`] times from the state of `w` (the same steps each time, the
+    /// trajectory being deterministic), the slice of median rate; `w` ends one slice on. The
+    /// copies start without the spare list memory of `w`, which costs a small box nothing.
+    fn repeated(w: &mut World, steps: u64) -> Result<Slice> {
+        let start = w.clone();
+        let mut slices = vec![Slice::time(w, steps)?];
+        for _ in 1..REPEATS {
+            slices.push(Slice::time(&mut start.clone(), steps)?);
+        }
+        slices.sort_by(|a, b| a.rate.total_cmp(&b.rate));
+        Ok(slices.swap_remove(REPEATS / 2))
     }
 }
 

@@ -23,6 +23,8 @@ pub struct Pair {
 
 /// The image code of a pair with shift (sx, sy, sz) ∈ {−1, 0, 1}³ box lengths.
 pub const NO_SHIFT: u8 = 13;
+/// Grain rows a task of the neighbour build searches and writes.
+const ROWS: usize = 512;
 
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct NeighborList {
@@ -123,7 +125,6 @@ impl NeighborList {
             });
         let shifts = &self.shifts;
         // Chunks of grains, each a flat list of partners plus row lengths: no allocation per grain.
-        const ROWS: usize = 512;
         let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(ROWS))
             .into_par_iter()
             .map(|c| {
@@ -280,6 +281,20 @@ mod tests {
     }
 
     /// Each listed pair's frozen image reproduces its minimum-image vector.
+    /// Row i of the list holds exactly the pairs whose first sphere is i, and the rows cover
+    /// the list (the rows are assembled by chunks of `ROWS` grains, in parallel).
+    fn assert_rows_hold_their_pairs(nl: &NeighborList, n: usize) {
+        assert_eq!(nl.row_start.len(), n + 1);
+        assert_eq!(
+            (nl.row_start[0], nl.row_start[n] as usize),
+            (0, nl.pairs.len())
+        );
+        for i in 0..n {
+            let (s, e) = (nl.row_start[i] as usize, nl.row_start[i + 1] as usize);
+            assert!(nl.pairs[s..e].iter().all(|p| p.i as usize == i), "row {i}");
+        }
+    }
+
     fn assert_images_are_minimum(nl: &NeighborList, domain: &Domain, pos: &[DVec3]) {
         for p in &nl.pairs {
             let (i, j) = (p.i as usize, p.j as usize);
@@ -315,6 +330,8 @@ mod tests {
         let got: Vec<(u32, u32)> = nl.pairs.iter().map(|p| (p.i, p.j)).collect();
         assert_eq!(got, brute);
         assert_images_are_minimum(&nl, &domain, &pos);
+        assert!(n > ROWS, "the rows span more than one chunk");
+        assert_rows_hold_their_pairs(&nl, n);
         assert_eq!(nl.find(brute[3].0 as usize, brute[3].1), Some(3));
     }
 
@@ -362,6 +379,7 @@ mod tests {
             assert_eq!(got, brute, "box {lx} × {ly}, spheres outside: {outside}");
             assert!(brute.len() > 100);
             assert_images_are_minimum(&nl, &domain, &pos);
+            assert_rows_hold_their_pairs(&nl, pos.len());
         }
     }
 }

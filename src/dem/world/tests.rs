@@ -275,7 +275,8 @@ fn a_loaded_world_steps_as_the_uninterrupted_one() {
 }
 
 /// A rebuild that refills the memory of the list before last (whatever it holds) gives the
-/// same list, springs and trajectory as one into fresh memory (a copy starts without spares).
+/// same list, springs and trajectory as one into fresh memory (a copy starts without spares),
+/// through a build that renumbers the grains too.
 #[test]
 fn rebuilds_into_reused_memory_step_as_rebuilds_into_fresh_memory() {
     let mut w = lattice(true, 2.05);
@@ -284,16 +285,28 @@ fn rebuilds_into_reused_memory_step_as_rebuilds_into_fresh_memory() {
         w.rebuild_neighbors();
     }
     assert!(w.ws.spare.pairs.capacity() > 0 && w.ws.spare.springs.capacity() > 0);
+    assert!(
+        w.springs.iter().any(|s| *s != DVec3::ZERO),
+        "some springs are loaded"
+    );
     let mut fresh = w.clone();
     assert_eq!(fresh.ws.spare.pairs.capacity(), 0);
     let builds = w.nlist.builds;
-    for _ in 0..4 {
+    for k in 0..4 {
         for v in [&mut w, &mut fresh] {
             v.advance(300).unwrap();
+            if k == 2 {
+                // The next build renumbers the grains.
+                v.nlist.builds = 16 * (v.nlist.builds / 16 + 1);
+            }
             v.rebuild_neighbors();
         }
     }
-    assert_eq!(w.nlist.builds, builds + 4);
+    assert!(w.nlist.builds > builds + 3);
+    assert!(
+        w.id.iter().enumerate().any(|(k, &i)| k as u32 != i),
+        "renumbered"
+    );
     assert!(
         w.springs.iter().any(|s| *s != DVec3::ZERO),
         "some springs are loaded"

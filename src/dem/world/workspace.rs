@@ -40,7 +40,9 @@ pub struct Workspace {
 
 /// Buffers a rebuild writes the new list and springs into while it reads the old ones: kept
 /// from rebuild to rebuild, so that a big list does not fault in fresh pages each time (above
-/// 32 MB the system allocator maps new memory for every allocation).
+/// 32 MB the system allocator maps new memory for every allocation). They hold about 40 B a
+/// listed pair for good, which the rebuild needed at its peak anyway; without friction they
+/// stay empty (the list is then rebuilt in its own memory).
 #[derive(Debug, Default)]
 pub struct Spare {
     pub pairs: Vec<Pair>,
@@ -76,12 +78,7 @@ impl Workspace {
         if !self.blocks.is_current(nlist, n) {
             self.blocks = PairBlocks::build(nlist, n);
             // Every block zeroes its slots before it adds to them, so only the length matters.
-            let slots = self.blocks.slots();
-            if self.acc.len() > slots {
-                self.acc.truncate(slots);
-            } else {
-                self.acc.resize(slots, [DVec3::ZERO; 2]);
-            }
+            self.acc.resize(self.blocks.slots(), [DVec3::ZERO; 2]);
         }
     }
 
