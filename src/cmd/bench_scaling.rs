@@ -70,7 +70,12 @@ pub(super) fn scaling(steps: u64, grains: usize) -> Result<()> {
         let m = StageMedians::of(slices);
         println!(
             "scaling: {n} grains, medians per particle-step: pairs {:.1} ns, merge {:.1} ns, rebuilds {:.1} ns ({:.1} rebuilds a 100 steps, {:.0} ns a grain each), integration {:.1} ns",
-            m.pairs, m.merge, m.rebuilds, m.rebuilds_per_100, m.per_rebuild, m.integrate
+            m.ns.pairs,
+            m.ns.merge,
+            m.ns.rebuilds,
+            m.rebuilds_per_100,
+            m.per_rebuild,
+            m.ns.integrate
         );
     }
     let v = Verdict::of(&mut ratios);
@@ -81,13 +86,21 @@ pub(super) fn scaling(steps: u64, grains: usize) -> Result<()> {
     Ok(())
 }
 
+/// Time a particle-step in each stage, in ns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct StageNs {
+    pairs: f64,
+    merge: f64,
+    rebuilds: f64,
+    integrate: f64,
+}
+
 /// One timed slice of a box.
 struct Slice {
     /// Particle-steps per second.
     rate: f64,
     rebuilds_per_100: f64,
-    /// Stage times over the slice, in ns per particle-step.
-    stages_ns: [f64; 4],
+    ns: StageNs,
 }
 
 impl Slice {
@@ -109,12 +122,15 @@ impl Slice {
         Ok(Slice {
             rate: particle_steps / wall,
             rebuilds_per_100: (w.nlist.builds - builds) as f64 * 100.0 / steps as f64,
-            stages_ns: [ns(pairs), ns(merge), ns(neighbors), ns(integrate)],
+            ns: StageNs {
+                pairs: ns(pairs),
+                merge: ns(merge),
+                rebuilds: ns(neighbors),
+                integrate: ns(integrate),
+            },
         })
     }
-}
 
-impl Slice {
     /// [`Slice::time`] [`REPEATS`] times from the state of `w` (the same steps each time, the
     /// trajectory being deterministic), the slice of median rate; `w` ends one slice on. The
     /// copies start without the spare list memory of `w`, which costs a small box nothing.
@@ -131,10 +147,7 @@ impl Slice {
 
 /// The median of each stage's time over slices, and what a rebuild costs.
 struct StageMedians {
-    pairs: f64,
-    merge: f64,
-    rebuilds: f64,
-    integrate: f64,
+    ns: StageNs,
     rebuilds_per_100: f64,
     /// Rebuild time a grain per rebuild (ns), from the summed slices.
     per_rebuild: f64,
@@ -147,13 +160,15 @@ impl StageMedians {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
         };
-        let rebuild_ns: f64 = slices.iter().map(|s| s.stages_ns[2]).sum();
+        let rebuild_ns: f64 = slices.iter().map(|s| s.ns.rebuilds).sum();
         let rebuilds: f64 = slices.iter().map(|s| s.rebuilds_per_100).sum();
         StageMedians {
-            pairs: median(&|s| s.stages_ns[0]),
-            merge: median(&|s| s.stages_ns[1]),
-            rebuilds: median(&|s| s.stages_ns[2]),
-            integrate: median(&|s| s.stages_ns[3]),
+            ns: StageNs {
+                pairs: median(&|s| s.ns.pairs),
+                merge: median(&|s| s.ns.merge),
+                rebuilds: median(&|s| s.ns.rebuilds),
+                integrate: median(&|s| s.ns.integrate),
+            },
             rebuilds_per_100: median(&|s| s.rebuilds_per_100),
             per_rebuild: if rebuilds > 0.0 {
                 rebuild_ns * 100.0 / rebuilds
@@ -216,12 +231,17 @@ mod tests {
         let slice = |rebuilds_per_100: f64, rebuild_ns: f64| Slice {
             rate: 1.0,
             rebuilds_per_100,
-            stages_ns: [1.0, 2.0, rebuild_ns, 3.0],
+            ns: StageNs {
+                pairs: 1.0,
+                merge: 2.0,
+                rebuilds: rebuild_ns,
+                integrate: 3.0,
+            },
         };
         // 2 and 6 rebuilds a 100 steps costing 8 and 24 ns a particle-step: 400 ns a rebuild.
         let m = StageMedians::of(&[slice(2.0, 8.0), slice(6.0, 24.0), slice(4.0, 16.0)]);
         assert_eq!(
-            (m.per_rebuild, m.rebuilds, m.rebuilds_per_100),
+            (m.per_rebuild, m.ns.rebuilds, m.rebuilds_per_100),
             (400.0, 16.0, 4.0)
         );
         assert_eq!(StageMedians::of(&[slice(0.0, 0.0)]).per_rebuild, 0.0);

@@ -107,7 +107,7 @@ impl NeighborList {
         }
         let skin = self.skin;
         let len = domain.length();
-        assert!(n < (1 << 27), "more than 2^27 spheres");
+        assert!(n < (1 << IMAGE_SHIFT), "more than 2^27 spheres");
         self.shifts = (0..27)
             .map(|c: i32| {
                 DVec3::new(
@@ -249,16 +249,21 @@ impl NeighborList {
 
     /// Index of pair (i, j), i < j, by binary search in row i.
     pub fn find(&self, i: usize, j: u32) -> Option<usize> {
-        if i + 1 >= self.row_start.len() {
-            return None;
-        }
-        let s = self.row_start[i] as usize;
-        let e = self.row_start[i + 1] as usize;
-        self.pairs[s..e]
-            .binary_search_by_key(&j, |p| p.j)
-            .ok()
-            .map(|k| s + k)
+        find_in_rows(&self.pairs, &self.row_start, i, j)
     }
+}
+
+/// Index of pair (i, j), i < j, in the rows `pairs`, `row_start` of a list (also one taken out
+/// of its [`NeighborList`], as a rebuild does with the old list).
+pub fn find_in_rows(pairs: &[Pair], row_start: &[u32], i: usize, j: u32) -> Option<usize> {
+    if i + 1 >= row_start.len() {
+        return None;
+    }
+    let (s, e) = (row_start[i] as usize, row_start[i + 1] as usize);
+    pairs[s..e]
+        .binary_search_by_key(&j, |p| p.j)
+        .ok()
+        .map(|k| s + k)
 }
 
 #[cfg(test)]
@@ -281,6 +286,24 @@ mod tests {
     }
 
     /// Each listed pair's frozen image reproduces its minimum-image vector.
+    /// Builds the list (skin 0.5 mm) and checks it against brute force: the same pairs, each
+    /// with its minimum image, in rows that hold them. Returns the list and the brute pairs.
+    fn build_and_check(
+        domain: &Domain,
+        pos: &[DVec3],
+        radius: &[f64],
+        case: &str,
+    ) -> (NeighborList, Vec<(u32, u32)>) {
+        let mut nl = NeighborList::new(0.0005);
+        nl.build(domain, pos, radius, |_, _| true);
+        let brute = brute_force(domain, pos, radius, 0.0005);
+        let got: Vec<(u32, u32)> = nl.pairs.iter().map(|p| (p.i, p.j)).collect();
+        assert_eq!(got, brute, "{case}");
+        assert_images_are_minimum(&nl, domain, pos);
+        assert_rows_hold_their_pairs(&nl, pos.len());
+        (nl, brute)
+    }
+
     /// Row i of the list holds exactly the pairs whose first sphere is i, and the rows cover
     /// the list (the rows are assembled by chunks of `ROWS` grains, in parallel).
     fn assert_rows_hold_their_pairs(nl: &NeighborList, n: usize) {
@@ -324,14 +347,8 @@ mod tests {
         let radius: Vec<f64> = (0..n)
             .map(|k| if k % 2 == 0 { 0.003 } else { 0.0039 })
             .collect();
-        let mut nl = NeighborList::new(0.0005);
-        nl.build(&domain, &pos, &radius, |_, _| true);
-        let brute = brute_force(&domain, &pos, &radius, 0.0005);
-        let got: Vec<(u32, u32)> = nl.pairs.iter().map(|p| (p.i, p.j)).collect();
-        assert_eq!(got, brute);
-        assert_images_are_minimum(&nl, &domain, &pos);
         assert!(n > ROWS, "the rows span more than one chunk");
-        assert_rows_hold_their_pairs(&nl, n);
+        let (nl, brute) = build_and_check(&domain, &pos, &radius, "");
         assert_eq!(nl.find(brute[3].0 as usize, brute[3].1), Some(3));
     }
 
@@ -372,14 +389,9 @@ mod tests {
             let radius: Vec<f64> = (0..n)
                 .map(|k| if k % 3 == 0 { 0.004 } else { 0.0031 })
                 .collect();
-            let mut nl = NeighborList::new(0.0005);
-            nl.build(&domain, &pos, &radius, |_, _| true);
-            let brute = brute_force(&domain, &pos, &radius, 0.0005);
-            let got: Vec<(u32, u32)> = nl.pairs.iter().map(|p| (p.i, p.j)).collect();
-            assert_eq!(got, brute, "box {lx} × {ly}, spheres outside: {outside}");
+            let case = format!("box {lx} × {ly}, spheres outside: {outside}");
+            let (_, brute) = build_and_check(&domain, &pos, &radius, &case);
             assert!(brute.len() > 100);
-            assert_images_are_minimum(&nl, &domain, &pos);
-            assert_rows_hold_their_pairs(&nl, pos.len());
         }
     }
 }

@@ -60,7 +60,6 @@ impl Ahead {
 /// whether spins are integrated.
 #[derive(Clone, Copy)]
 pub(super) struct Kick {
-    h: f64,
     dt: f64,
     g: DVec3,
     rotation: bool,
@@ -76,9 +75,11 @@ impl Kick {
         (f, t): (DVec3, DVec3),
         (inv_mass, inv_inertia): (f64, f64),
     ) {
-        *v += self.h * (f * inv_mass + self.g);
+        // Half the step is exact in binary, so this is the bits of a stored dt/2.
+        let h = 0.5 * self.dt;
+        *v += h * (f * inv_mass + self.g);
         if self.rotation {
-            *w += self.h * t * inv_inertia;
+            *w += h * t * inv_inertia;
         }
     }
 
@@ -101,7 +102,6 @@ impl World {
     /// This step's kick.
     pub(super) fn kick_of_step(&self) -> Kick {
         Kick {
-            h: 0.5 * self.dt,
             dt: self.dt,
             g: self.gravity,
             rotation: self.rotation,

@@ -7,7 +7,7 @@
 
 use super::integrate::Drift;
 use super::{Body, World};
-use crate::dem::neighbor::Carry;
+use crate::dem::neighbor::{Carry, find_in_rows};
 use crate::dem::walls::Plate;
 use glam::DVec3;
 use rayon::prelude::*;
@@ -120,16 +120,7 @@ impl World {
             .params
             .refresh(&self.radius, &self.mass, &self.material, &self.nlist.pairs);
         if let Some((old_pairs, old_rows, old_springs)) = old {
-            let find = |i: usize, j: u32| -> Option<usize> {
-                if i + 1 >= old_rows.len() {
-                    return None;
-                }
-                let (s, e) = (old_rows[i] as usize, old_rows[i + 1] as usize);
-                old_pairs[s..e]
-                    .binary_search_by_key(&j, |p| p.j)
-                    .ok()
-                    .map(|k| s + k)
-            };
+            let find = |i: usize, j: u32| find_in_rows(&old_pairs, &old_rows, i, j);
             let perm = perm.as_deref();
             let mut springs = std::mem::take(&mut self.ws.spare.springs);
             self.nlist
