@@ -20,6 +20,7 @@
 //! periodic axis; anything else (`ff`, `fs`, `mm`, …, or no flag) is bounded. Triclinic boxes are rejected.
 //! Every error names the file, the line and the reason; no input panics.
 
+use rayon::prelude::*;
 use std::fmt;
 use std::io::Write;
 use std::path::Path;
@@ -122,10 +123,44 @@ fn parse(name: &str, bytes: &[u8], spins_forces: bool) -> Result<Vec<DumpFrame>,
             reason: "invalid UTF-8".to_string(),
         }
     })?;
+    if rayon::current_num_threads() == 1 {
+        return parse_lines(name, text, 0, spins_forces);
+    }
+    let bounds = frame_bounds(text);
+    if bounds.len() <= 2 {
+        return parse_lines(name, text, 0, spins_forces);
+    }
+    // Frames are parsed in parallel, each stretch from one `ITEM: TIMESTEP` line to the next.
+    // A stretch that fails is parsed again with the whole file, one line after another, so
+    // that an error is reported exactly as the sequential reading meets it first.
+    let parts: Vec<Result<Vec<DumpFrame>, DumpError>> = bounds
+        .par_windows(2)
+        .map(|w| parse_lines(name, &text[w[0].0..w[1].0], w[0].1, spins_forces))
+        .collect();
+    if parts.iter().any(Result::is_err) {
+        return parse_lines(name, text, 0, spins_forces);
+    }
+    Ok(parts
+        .into_iter()
+        .flat_map(Result::unwrap_or_default)
+        .collect())
+}
+
+/// Parses `text`, whose first line is line `first_line + 1` of the file, from start to end.
+fn parse_lines(
+    name: &str,
+    text: &str,
+    first_line: usize,
+    spins_forces: bool,
+) -> Result<Vec<DumpFrame>, DumpError> {
     let mut p = Parser {
         name,
-        lines: text.lines().enumerate().peekable(),
-        last_line: 0,
+        lines: text
+            .lines()
+            .enumerate()
+            .map(|(k, l)| (k + first_line, l))
+            .peekable(),
+        last_line: first_line,
         spins_forces,
     };
     let mut frames = Vec::new();
@@ -133,6 +168,37 @@ fn parse(name: &str, bytes: &[u8], spins_forces: bool) -> Result<Vec<DumpFrame>,
         frames.push(p.frame()?);
     }
     Ok(frames)
+}
+
+/// Where the stretches of frames begin, as (byte offset, lines before it): the start of the
+/// text, then every line after the first that the parser reads as `ITEM: TIMESTEP`, then the
+/// end of the text. Only lines holding `TIMESTEP` are looked at, so a frame's atom lines cost
+/// one SIMD scan.
+fn frame_bounds(text: &str) -> Vec<(usize, usize)> {
+    let bytes = text.as_bytes();
+    let mut bounds = vec![(0, 0)];
+    let (mut counted_to, mut lines_before) = (0, 0);
+    for hit in memchr::memmem::find_iter(bytes, b"TIMESTEP") {
+        let start = memchr::memrchr(b'\n', &bytes[..hit]).map_or(0, |k| k + 1);
+        if start == bounds[bounds.len() - 1].0 {
+            continue;
+        }
+        let end = memchr::memchr(b'\n', &bytes[hit..]).map_or(bytes.len(), |k| hit + k);
+        if is_timestep_header(&text[start..end]) {
+            lines_before += memchr::memchr_iter(b'\n', &bytes[counted_to..start]).count();
+            counted_to = start;
+            bounds.push((start, lines_before));
+        }
+    }
+    bounds.push((text.len(), 0));
+    bounds
+}
+
+/// Whether the parser reads `line` as the header `ITEM: TIMESTEP` (see `Parser::item`).
+fn is_timestep_header(line: &str) -> bool {
+    line.trim()
+        .strip_prefix("ITEM:")
+        .is_some_and(|r| r.trim_start().starts_with("TIMESTEP"))
 }
 
 struct Parser<'a, I: Iterator<Item = (usize, &'a str)>> {
@@ -645,6 +711,14 @@ ITEM: ATOMS id radius x y z
                     _ => b.truncate(k),
                 }
             }
+            // frames read in parallel give what one pass gives, errors included
+            if let Ok(text) = std::str::from_utf8(&b) {
+                let one_pass = format!("{:?}", parse_lines("m", text, 0, true).map_err(|e| e.to_string()));
+                let parallel = on_two_threads(|| {
+                    format!("{:?}", parse_dump("m", &b).map_err(|e| e.to_string()))
+                });
+                proptest::prop_assert_eq!(parallel, one_pass);
+            }
             if let Ok(frames) = parse_dump("m", &b) {
                 for f in frames {
                     let n = f.ids.len();
@@ -655,6 +729,60 @@ ITEM: ATOMS id radius x y z
                 }
             }
         }
+    }
+
+    #[test]
+    fn frames_read_in_parallel_keep_order_and_line_numbers() {
+        on_two_threads(frames_read_in_parallel);
+    }
+
+    /// Runs `f` on a pool of two threads, so that the parallel reading is taken whatever the
+    /// machine's core count (one thread reads in one pass).
+    fn on_two_threads<T: Send>(f: impl FnOnce() -> T + Send) -> T {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(f)
+    }
+
+    fn frames_read_in_parallel() {
+        assert_eq!(rayon::current_num_threads(), 2);
+        let copy =
+            |step: usize| SAMPLE.replace("TIMESTEP\n1000", &format!("TIMESTEP\n{}", 1000 + step));
+        let text: String = (0..5).map(copy).collect();
+        let frames = parse_dump("d", text.as_bytes()).unwrap();
+        let steps: Vec<u64> = frames.iter().map(|f| f.timestep).collect();
+        assert_eq!(
+            steps,
+            [1000, 2000, 1001, 2000, 1002, 2000, 1003, 2000, 1004, 2000]
+        );
+        // an error in the ninth frame names its line in the whole file
+        let lines_per_sample = SAMPLE.lines().count();
+        let bad: String = (0..5)
+            .map(|k| match k {
+                4 => copy(k).replace("2.5 0.5", "2.5x 0.5"),
+                _ => copy(k),
+            })
+            .collect();
+        assert_eq!(
+            err(&bad),
+            format!(
+                "dump.txt:{}: cannot parse coordinate '2.5x'",
+                4 * lines_per_sample + 12
+            )
+        );
+        // a frame cut after its timestep: the one-pass message, which names the next
+        // frame's header, not the end of a stretch
+        let second = SAMPLE.find("ITEM: TIMESTEP\n2000").unwrap();
+        let cut = format!("{}ITEM: TIMESTEP\n2000\n{}", &SAMPLE[..second], copy(1));
+        assert_eq!(
+            err(&cut),
+            format!(
+                "dump.txt:{}: expected 'ITEM: NUMBER OF ATOMS', found 'ITEM: TIMESTEP'",
+                SAMPLE[..second].lines().count() + 3
+            )
+        );
     }
 
     #[test]

@@ -488,12 +488,31 @@ pub fn write_cells_csv(
             format!("{} ids for {} cells", ids.len(), t.cells.len()),
         ));
     }
-    let mut out = Vec::with_capacity(96 * (ids.len() + 1));
-    out.extend_from_slice(
-        b"id,volume,phi_local,faces,n3,n4,n5,n6,n7,n8,lffs,neighbours,touches_boundary,empty\n",
-    );
+    // Rows are formatted in parallel chunks and joined in order: the bytes do not depend on
+    // the thread count.
+    let chunks: Vec<Vec<u8>> = ids
+        .par_chunks(CSV_ROWS_PER_CHUNK)
+        .zip(t.cells.par_chunks(CSV_ROWS_PER_CHUNK))
+        .map(|(ids, cells)| cell_rows(ids, cells))
+        .collect();
+    let header: &[u8] =
+        b"id,volume,phi_local,faces,n3,n4,n5,n6,n7,n8,lffs,neighbours,touches_boundary,empty\n";
+    let mut out = Vec::with_capacity(header.len() + chunks.iter().map(Vec::len).sum::<usize>());
+    out.extend_from_slice(header);
+    for c in &chunks {
+        out.extend_from_slice(c);
+    }
+    atomic_write(path, &out)
+}
+
+/// Rows of `cells.csv` a parallel task formats.
+const CSV_ROWS_PER_CHUNK: usize = 2048;
+
+/// The CSV rows of `cells`, whose ids are `ids`.
+fn cell_rows(ids: &[u64], cells: &[CellStats]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(96 * ids.len());
     let mut f = Formatter::new();
-    for (id, c) in ids.iter().zip(&t.cells) {
+    for (id, c) in ids.iter().zip(cells) {
         f.push_u64(&mut out, *id);
         out.push(b',');
         f.push_f64(&mut out, c.volume);
@@ -514,5 +533,5 @@ pub fn write_cells_csv(
             (true, true) => b",1,1\n",
         });
     }
-    atomic_write(path, &out)
+    out
 }

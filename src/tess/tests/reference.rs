@@ -323,6 +323,37 @@ fn input_errors() {
 }
 
 #[test]
+fn csv_rows_keep_their_order_and_bytes_on_any_thread_count() {
+    // more cells than one formatting chunk holds, with distinct volumes
+    let s = random_set(5000, 7, [true, true, false], true);
+    let t = tessellate(&s.input(), &Filters::default()).unwrap();
+    let dir = std::env::temp_dir().join(format!("tessdev_csv_chunks_{}", std::process::id()));
+    let ids: Vec<u64> = (0..t.cells.len() as u64).map(|k| 7 * k + 3).collect();
+    let write_on = |threads: usize| {
+        let path = dir.join(format!("cells.{threads}.csv"));
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| write_cells_csv(&path, &ids, &t))
+            .unwrap();
+        std::fs::read(&path).unwrap()
+    };
+    let one = write_on(1);
+    assert_eq!(one, write_on(3));
+    let text = String::from_utf8(one).unwrap();
+    let rows: Vec<&str> = text.lines().skip(1).collect();
+    assert_eq!(rows.len(), t.cells.len());
+    for ((row, id), c) in rows.iter().zip(&ids).zip(&t.cells) {
+        let f: Vec<&str> = row.split(',').collect();
+        assert_eq!(f[0], id.to_string());
+        assert_eq!(f[1].parse::<f64>().unwrap().to_bits(), c.volume.to_bits());
+        assert_eq!(f[10].parse::<f64>().unwrap().to_bits(), c.lffs.to_bits());
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn csv_and_index_string() {
     let t = tessellate(&bcc(2).input(), &Filters::default()).unwrap();
     let dir = std::env::temp_dir().join(format!("tessdev_csv_{}", std::process::id()));
