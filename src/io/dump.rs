@@ -124,21 +124,21 @@ fn parse(name: &str, bytes: &[u8], spins_forces: bool) -> Result<Vec<DumpFrame>,
         }
     })?;
     if rayon::current_num_threads() == 1 {
-        return parse_lines(name, text, 0, spins_forces);
+        return parse_lines(name, text, spins_forces);
     }
     let bounds = frame_bounds(text);
     if bounds.len() <= 2 {
-        return parse_lines(name, text, 0, spins_forces);
+        return parse_lines(name, text, spins_forces);
     }
     // Frames are parsed in parallel, each stretch from one `ITEM: TIMESTEP` line to the next.
-    // A stretch that fails is parsed again with the whole file, one line after another, so
-    // that an error is reported exactly as the sequential reading meets it first.
+    // If any stretch fails (its line numbers count from its own start), the whole file is
+    // parsed again in one pass, so that the error is the one a sequential reading meets first.
     let parts: Vec<Result<Vec<DumpFrame>, DumpError>> = bounds
         .par_windows(2)
-        .map(|w| parse_lines(name, &text[w[0].0..w[1].0], w[0].1, spins_forces))
+        .map(|w| parse_lines(name, &text[w[0]..w[1]], spins_forces))
         .collect();
     if parts.iter().any(Result::is_err) {
-        return parse_lines(name, text, 0, spins_forces);
+        return parse_lines(name, text, spins_forces);
     }
     Ok(parts
         .into_iter()
@@ -146,21 +146,12 @@ fn parse(name: &str, bytes: &[u8], spins_forces: bool) -> Result<Vec<DumpFrame>,
         .collect())
 }
 
-/// Parses `text`, whose first line is line `first_line + 1` of the file, from start to end.
-fn parse_lines(
-    name: &str,
-    text: &str,
-    first_line: usize,
-    spins_forces: bool,
-) -> Result<Vec<DumpFrame>, DumpError> {
+/// Parses `text` from start to end, one line after another.
+fn parse_lines(name: &str, text: &str, spins_forces: bool) -> Result<Vec<DumpFrame>, DumpError> {
     let mut p = Parser {
         name,
-        lines: text
-            .lines()
-            .enumerate()
-            .map(|(k, l)| (k + first_line, l))
-            .peekable(),
-        last_line: first_line,
+        lines: text.lines().enumerate().peekable(),
+        last_line: 0,
         spins_forces,
     };
     let mut frames = Vec::new();
@@ -170,27 +161,25 @@ fn parse_lines(
     Ok(frames)
 }
 
-/// Where the stretches of frames begin, as (byte offset, lines before it): the start of the
-/// text, then every line after the first that the parser reads as `ITEM: TIMESTEP`, then the
-/// end of the text. Only lines holding `TIMESTEP` are looked at, so a frame's atom lines cost
-/// one SIMD scan.
-fn frame_bounds(text: &str) -> Vec<(usize, usize)> {
+/// Byte offsets where the stretches of frames begin: the start of the text, then every line
+/// after the first that the parser reads as `ITEM: TIMESTEP`, then the end of the text. Only
+/// lines holding `TIMESTEP` are looked at, each once, so the atom lines cost one SIMD scan.
+fn frame_bounds(text: &str) -> Vec<usize> {
     let bytes = text.as_bytes();
-    let mut bounds = vec![(0, 0)];
-    let (mut counted_to, mut lines_before) = (0, 0);
+    let mut bounds = vec![0];
+    let mut examined_to = 0;
     for hit in memchr::memmem::find_iter(bytes, b"TIMESTEP") {
-        let start = memchr::memrchr(b'\n', &bytes[..hit]).map_or(0, |k| k + 1);
-        if start == bounds[bounds.len() - 1].0 {
+        if hit < examined_to {
             continue;
         }
+        let start = memchr::memrchr(b'\n', &bytes[..hit]).map_or(0, |k| k + 1);
         let end = memchr::memchr(b'\n', &bytes[hit..]).map_or(bytes.len(), |k| hit + k);
-        if is_timestep_header(&text[start..end]) {
-            lines_before += memchr::memchr_iter(b'\n', &bytes[counted_to..start]).count();
-            counted_to = start;
-            bounds.push((start, lines_before));
+        examined_to = end;
+        if start > 0 && is_timestep_header(&text[start..end]) {
+            bounds.push(start);
         }
     }
-    bounds.push((text.len(), 0));
+    bounds.push(text.len());
     bounds
 }
 

@@ -160,7 +160,7 @@ proptest::proptest! {
         }
         // frames read in parallel give what one pass gives, errors included
         if let Ok(text) = std::str::from_utf8(&b) {
-            let one_pass = format!("{:?}", parse_lines("m", text, 0, true).map_err(|e| e.to_string()));
+            let one_pass = format!("{:?}", parse_lines("m", text, true).map_err(|e| e.to_string()));
             let parallel = on_two_threads(|| {
                 format!("{:?}", parse_dump("m", &b).map_err(|e| e.to_string()))
             });
@@ -175,6 +175,28 @@ proptest::proptest! {
                 }
             }
         }
+    }
+}
+
+#[test]
+fn frame_bounds_are_the_lines_the_parser_reads_as_timestep_headers() {
+    let text = "ITEM: TIMESTEP\r\n1\r\n\
+                x TIMESTEP TIMESTEP\n\
+                \u{a0} ITEM:\u{2003}TIMESTEP\r\n\
+                ITEM: TIMESTEPS\n\
+                ITEM: NUMBER OF ATOMS TIMESTEP\n\
+                ITEM: TIMESTEP";
+    let starts: Vec<&str> = text.split_inclusive('\n').collect();
+    let at = |k: usize| starts[..k].iter().map(|l| l.len()).sum::<usize>();
+    // the first line is the start of the text; the junk line and the other item are not
+    // headers; the Unicode-spaced one, `TIMESTEPS` and the last line without a newline are
+    assert_eq!(frame_bounds(text), [0, at(3), at(4), at(6), text.len()]);
+    for (k, l) in starts.iter().enumerate().skip(1) {
+        assert_eq!(
+            is_timestep_header(l),
+            [3, 4, 6].contains(&k),
+            "line {k}: {l:?}"
+        );
     }
 }
 
@@ -195,6 +217,8 @@ fn on_two_threads<T: Send>(f: impl FnOnce() -> T + Send) -> T {
 
 fn frames_read_in_parallel() {
     assert_eq!(rayon::current_num_threads(), 2);
+    // ten frames: the start, nine more headers and the end, so the parallel path is taken
+    assert_eq!(frame_bounds(&SAMPLE.repeat(5)).len(), 11);
     let copy =
         |step: usize| SAMPLE.replace("TIMESTEP\n1000", &format!("TIMESTEP\n{}", 1000 + step));
     let text: String = (0..5).map(copy).collect();
