@@ -133,17 +133,14 @@ fn parse(name: &str, bytes: &[u8], spins_forces: bool) -> Result<Vec<DumpFrame>,
     // Frames are parsed in parallel, each stretch from one `ITEM: TIMESTEP` line to the next.
     // If any stretch fails (its line numbers count from its own start), the whole file is
     // parsed again in one pass, so that the error is the one a sequential reading meets first.
-    let parts: Vec<Result<Vec<DumpFrame>, DumpError>> = bounds
+    let parts: Result<Vec<Vec<DumpFrame>>, DumpError> = bounds
         .par_windows(2)
         .map(|w| parse_lines(name, &text[w[0]..w[1]], spins_forces))
         .collect();
-    if parts.iter().any(Result::is_err) {
-        return parse_lines(name, text, spins_forces);
+    match parts {
+        Ok(parts) => Ok(parts.into_iter().flatten().collect()),
+        Err(_) => parse_lines(name, text, spins_forces),
     }
-    Ok(parts
-        .into_iter()
-        .flat_map(Result::unwrap_or_default)
-        .collect())
 }
 
 /// Parses `text` from start to end, one line after another.
@@ -183,11 +180,17 @@ fn frame_bounds(text: &str) -> Vec<usize> {
     bounds
 }
 
-/// Whether the parser reads `line` as the header `ITEM: TIMESTEP` (see `Parser::item`).
+/// Whether the parser reads `line` as the header `ITEM: TIMESTEP`.
 fn is_timestep_header(line: &str) -> bool {
-    line.trim()
-        .strip_prefix("ITEM:")
-        .is_some_and(|r| r.trim_start().starts_with("TIMESTEP"))
+    item_rest(line.trim(), "TIMESTEP").is_some()
+}
+
+/// What follows `ITEM: want` on the trimmed line `l`, trimmed, if `l` is that header.
+fn item_rest<'a>(l: &'a str, want: &str) -> Option<&'a str> {
+    l.strip_prefix("ITEM:")
+        .map(str::trim_start)
+        .and_then(|r| r.strip_prefix(want))
+        .map(str::trim)
 }
 
 struct Parser<'a, I: Iterator<Item = (usize, &'a str)>> {
@@ -248,12 +251,8 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
 
     fn item(&mut self, want: &str) -> Result<(usize, &'a str), DumpError> {
         let (ln, l) = self.next(&format!("'ITEM: {want}'"))?;
-        let rest = l
-            .strip_prefix("ITEM:")
-            .map(str::trim_start)
-            .filter(|r| r.starts_with(want));
-        match rest {
-            Some(r) => Ok((ln, r[want.len()..].trim())),
+        match item_rest(l, want) {
+            Some(r) => Ok((ln, r)),
             None => Err(self.err(ln, format!("expected 'ITEM: {want}', found '{}'", short(l)))),
         }
     }

@@ -285,7 +285,6 @@ mod tests {
         brute
     }
 
-    /// Each listed pair's frozen image reproduces its minimum-image vector.
     /// Builds the list (skin 0.5 mm) and checks it against brute force: the same pairs, each
     /// with its minimum image, in rows that hold them. Returns the list and the brute pairs.
     fn build_and_check(
@@ -318,6 +317,7 @@ mod tests {
         }
     }
 
+    /// Each listed pair's frozen image reproduces its minimum-image vector.
     fn assert_images_are_minimum(nl: &NeighborList, domain: &Domain, pos: &[DVec3]) {
         for p in &nl.pairs {
             let (i, j) = (p.i as usize, p.j as usize);
