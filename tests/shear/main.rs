@@ -6,4 +6,5 @@ mod lammps;
 mod packings;
 mod reliability;
 mod scenes;
+mod voro;
 mod with_compaction;

@@ -1,0 +1,177 @@
+//! `fivefold tessellate` against Voro++ (`voro++ -r -px -py`) on the same spheres and box: every
+//! cell's volume, face count and faces by edge count. Skips without `voro++` on `PATH` (CI
+//! installs Debian's, Voro++ 0.4.6).
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const BIN: &str = env!("CARGO_BIN_EXE_fivefold");
+
+fn find_voro() -> Option<PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join("voro++"))
+        .find(|p| p.is_file())
+}
+
+/// One cell: volume, face count, and faces with 3 … 8 edges.
+#[derive(Debug, PartialEq)]
+struct Cell {
+    volume: f64,
+    faces: u32,
+    by_edges: [u32; 6],
+}
+
+/// A bi-disperse packing on a jittered cubic lattice, `n × n × layers` spheres of spacing 1, in a
+/// box periodic in x and y whose z range leaves empty room above the spheres (as a LAMMPS box
+/// does above a top plate). Returns the spheres (x, y, z, r) and the box.
+fn packing(n: usize, layers: usize, seed: u64) -> (Vec<[f64; 4]>, [[f64; 2]; 3]) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut spheres = Vec::new();
+    for k in 0..layers {
+        for j in 0..n {
+            for i in 0..n {
+                let jitter = |rng: &mut ChaCha8Rng| rng.gen_range(-0.3..0.3);
+                let x = (i as f64 + 0.5 + jitter(&mut rng)).rem_euclid(n as f64);
+                let y = (j as f64 + 0.5 + jitter(&mut rng)).rem_euclid(n as f64);
+                let z = k as f64 + 0.5 + jitter(&mut rng);
+                let r = if rng.gen_bool(0.5) { 0.35 } else { 0.455 };
+                spheres.push([x, y, z, r]);
+            }
+        }
+    }
+    let top = layers as f64 + 3.0;
+    (spheres, [[0.0, n as f64], [0.0, n as f64], [-0.25, top]])
+}
+
+fn write_inputs(dir: &Path, spheres: &[[f64; 4]], bx: &[[f64; 2]; 3]) -> (PathBuf, PathBuf) {
+    let mut dump = format!(
+        "ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n{}\nITEM: BOX BOUNDS pp pp ff\n",
+        spheres.len()
+    );
+    for [lo, hi] in bx {
+        writeln!(dump, "{lo} {hi}").unwrap();
+    }
+    dump.push_str("ITEM: ATOMS id type x y z radius\n");
+    let mut pts = String::new();
+    for (i, [x, y, z, r]) in spheres.iter().enumerate() {
+        writeln!(dump, "{} 1 {x} {y} {z} {r}", i + 1).unwrap();
+        writeln!(pts, "{} {x} {y} {z} {r}", i + 1).unwrap();
+    }
+    let (d, p) = (dir.join("dump.txt"), dir.join("pts.txt"));
+    std::fs::write(&d, dump).unwrap();
+    std::fs::write(&p, pts).unwrap();
+    (d, p)
+}
+
+/// fivefold's cells with both filters off, so that every face of the radical cell counts.
+fn fivefold_cells(dump: &Path, out: &Path) -> HashMap<u64, Cell> {
+    let run = Command::new(BIN)
+        .arg("tessellate")
+        .arg(dump)
+        .arg("--out")
+        .arg(out)
+        .args(["--min-face-area", "0", "--min-edge-length", "0"])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "tessellate failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("cells.7.csv")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (id, vol, faces, empty) = (col("id"), col("volume"), col("faces"), col("empty"));
+    let n3 = col("n3");
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            assert_eq!(f[empty], "0", "an empty cell where Voro++ has one: {l}");
+            let by_edges = std::array::from_fn(|k| f[n3 + k].parse().unwrap());
+            let cell = Cell {
+                volume: f[vol].parse().unwrap(),
+                faces: f[faces].parse().unwrap(),
+                by_edges,
+            };
+            (f[id].parse().unwrap(), cell)
+        })
+        .collect()
+}
+
+/// Voro++'s cells: `%i %v %s %A` is id, volume, face count and the faces' edge-count table.
+fn voro_cells(voro: &Path, pts: &Path, bx: &[[f64; 2]; 3]) -> HashMap<u64, Cell> {
+    let mut cmd = Command::new(voro);
+    cmd.args(["-r", "-px", "-py", "-c", "%i %v %s %A"]);
+    for [lo, hi] in bx {
+        cmd.arg(lo.to_string()).arg(hi.to_string());
+    }
+    let run = cmd.arg(pts).output().unwrap();
+    assert!(
+        run.status.success(),
+        "voro++ failed: {}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let text = std::fs::read_to_string(pts.with_extension("txt.vol")).unwrap();
+    text.lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            let table: Vec<u32> = f[3..].iter().map(|t| t.parse().unwrap()).collect();
+            let by_edges = std::array::from_fn(|k| table.get(k + 3).copied().unwrap_or(0));
+            let cell = Cell {
+                volume: f[1].parse().unwrap(),
+                faces: f[2].parse().unwrap(),
+                by_edges,
+            };
+            (f[0].parse().unwrap(), cell)
+        })
+        .collect()
+}
+
+#[test]
+fn cells_agree_with_voro_plus_plus() {
+    let Some(voro) = find_voro() else {
+        println!("skipped: no `voro++` on PATH (apt-get install voro++)");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (spheres, bx) = packing(12, 10, 19);
+    let (dump, pts) = write_inputs(dir.path(), &spheres, &bx);
+    let ours = fivefold_cells(&dump, &dir.path().join("out"));
+    let theirs = voro_cells(&voro, &pts, &bx);
+    assert_eq!(ours.len(), spheres.len());
+    assert_eq!(theirs.len(), spheres.len(), "Voro++ left cells out");
+    let box_volume: f64 = bx.iter().map(|[lo, hi]| hi - lo).product();
+    let total: f64 = ours.values().map(|c| c.volume).sum();
+    assert!(
+        (total - box_volume).abs() < 1e-9 * box_volume,
+        "cells fill {total} of a {box_volume} box"
+    );
+    let mut worst: f64 = 0.0;
+    for (id, c) in &ours {
+        let v = &theirs[id];
+        // Voro++ prints six significant digits.
+        let rel = (c.volume - v.volume).abs() / c.volume;
+        worst = worst.max(rel);
+        assert!(
+            rel < 1e-5,
+            "cell {id}: volume {} against Voro++'s {}",
+            c.volume,
+            v.volume
+        );
+        assert_eq!(
+            (c.faces, c.by_edges),
+            (v.faces, v.by_edges),
+            "cell {id}: faces and faces by edge count (3 … 8)"
+        );
+    }
+    println!(
+        "{} cells agree with Voro++: worst volume difference {worst:.1e} (relative)",
+        ours.len()
+    );
+}
