@@ -14,7 +14,8 @@ use std::time::Instant;
 pub struct BenchArgs {
     /// Which benchmark: `engine` (periodic box), `scaling` (a `--grains` box against a 2e4 one,
     /// interleaved, 2 threads, `--steps` a round), `shear` (paper-size sheared cell), `tess`
-    /// (tessellation), `render` (the explorer's pictures; `--steps` into the default scene).
+    /// (tessellation), `voro` (`fivefold tessellate` against `voro++` on one CPU, whole processes,
+    /// `--rounds` in turn), `render` (the explorer's pictures; `--steps` into the default scene).
     #[arg(default_value = "engine")]
     pub which: String,
     /// Steps to time per thread count.
@@ -26,6 +27,13 @@ pub struct BenchArgs {
     /// Checkpoint of a sheared run (the `shear` benchmark); default out/paper/checkpoint.bin.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
+    /// A one-frame LAMMPS/LIGGGHTS dump (the `voro` benchmark); default the paper run's
+    /// checkpoint, written as a dump.
+    #[arg(long)]
+    pub dump: Option<PathBuf>,
+    /// Rounds of each program (the `voro` benchmark).
+    #[arg(long, default_value_t = 20)]
+    pub rounds: usize,
 }
 
 /// `fivefold bench WHICH`.
@@ -40,9 +48,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         ),
         "scaling" => super::bench_scaling::scaling(a.steps, a.grains),
         "tess" => tess_bench(a.grains),
+        "voro" => super::bench_voro::voro(a.dump.as_deref(), a.rounds),
         #[cfg(feature = "render")]
         "render" => render_bench(a.steps),
-        other => bail!("unknown benchmark `{other}` (known: engine, scaling, shear, tess, render)"),
+        other => {
+            bail!("unknown benchmark `{other}` (known: engine, scaling, shear, tess, voro, render)")
+        }
     }
 }
 

@@ -4,6 +4,7 @@
 pub mod analyze;
 pub mod bench;
 mod bench_scaling;
+mod bench_voro;
 pub mod convergence;
 pub mod export;
 #[cfg(feature = "gui")]

@@ -8,7 +8,7 @@ pub mod lammps_deck;
 pub use lammps::{ExportError, LammpsExport, export_lammps, law_mapping};
 
 /// The file `name` in a folder of `PATH`, when there is one.
-fn on_path(name: &str) -> Option<std::path::PathBuf> {
+pub fn on_path(name: &str) -> Option<std::path::PathBuf> {
     let path = std::env::var_os("PATH")?;
     std::env::split_paths(&path)
         .map(|d| d.join(name))

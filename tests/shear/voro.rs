@@ -1,7 +1,8 @@
 //! `fivefold tessellate` against Voro++ (`voro++ -r -px -py`) on the same spheres and box: every
-//! cell's volume, face count and faces by edge count. Skips without `voro++` on `PATH` (CI
-//! installs Debian's, Voro++ 0.4.6).
+//! cell's volume, face count and faces by edge count; and `fivefold bench voro`, which times the
+//! two. Skips what needs `voro++` without it on `PATH` (CI installs Debian's, Voro++ 0.4.6).
 
+use fivefold::export::on_path;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
@@ -10,13 +11,6 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const BIN: &str = env!("CARGO_BIN_EXE_fivefold");
-
-fn find_voro() -> Option<PathBuf> {
-    let path = std::env::var_os("PATH")?;
-    std::env::split_paths(&path)
-        .map(|d| d.join("voro++"))
-        .find(|p| p.is_file())
-}
 
 /// One cell: volume, face count, and faces with 3 … 8 edges.
 #[derive(Debug, PartialEq)]
@@ -135,7 +129,7 @@ fn voro_cells(voro: &Path, pts: &Path, bx: &[[f64; 2]; 3]) -> HashMap<u64, Cell>
 
 #[test]
 fn cells_agree_with_voro_plus_plus() {
-    let Some(voro) = find_voro() else {
+    let Some(voro) = on_path("voro++") else {
         println!("skipped: no `voro++` on PATH (apt-get install voro++)");
         return;
     };
@@ -174,4 +168,59 @@ fn cells_agree_with_voro_plus_plus() {
         "{} cells agree with Voro++: worst volume difference {worst:.1e} (relative)",
         ours.len()
     );
+}
+
+#[test]
+fn bench_voro_compares_the_same_cells_and_states_its_verdict() {
+    let dir = tempfile::tempdir().unwrap();
+    let (spheres, bx) = packing(12, 10, 3);
+    let (dump, _) = write_inputs(dir.path(), &spheres, &bx);
+    let bench = |args: &[&str], path: Option<&str>| {
+        let mut c = Command::new(BIN);
+        c.current_dir(dir.path()).args(["bench", "voro"]).args(args);
+        if let Some(p) = path {
+            c.env("PATH", p);
+        }
+        let out = c.output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned()
+            + &String::from_utf8_lossy(&out.stderr);
+        (out.status.success(), text)
+    };
+    let d = dump.to_str().unwrap();
+    // Refusals that need no Voro++: too few rounds, and no `voro++` to be found.
+    let (ok, text) = bench(&["--dump", d, "--rounds", "1"], None);
+    assert!(!ok && text.contains("--rounds 1"), "{text}");
+    let (ok, text) = bench(&["--dump", d], Some(""));
+    assert!(!ok && text.contains("no `voro++` on PATH"), "{text}");
+    if on_path("voro++").is_none() {
+        println!("skipped the timed part: no `voro++` on PATH (apt-get install voro++)");
+        return;
+    }
+    let (ok, text) = bench(&["--dump", d, "--rounds", "3"], None);
+    assert!(ok, "{text}");
+    assert!(
+        text.contains(&format!("the same cells: {} volumes", spheres.len())),
+        "{text}"
+    );
+    let worst: f64 = text
+        .split("largest relative difference ")
+        .nth(1)
+        .and_then(|t| t.split_whitespace().next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no volume difference in: {text}"));
+    assert!(worst < 1e-5, "{text}");
+    let verdict = text
+        .lines()
+        .find(|l| l.contains("round by round: median"))
+        .unwrap_or_else(|| panic!("no ratio line in: {text}"));
+    assert!(
+        verdict.contains("interval for the median") && verdict.contains("target ≥ 10×"),
+        "{verdict}"
+    );
+    // A dump of two frames is refused, with its name.
+    let two = dir.path().join("two.txt");
+    let one = std::fs::read_to_string(&dump).unwrap();
+    std::fs::write(&two, one.repeat(2)).unwrap();
+    let (ok, text) = bench(&["--dump", two.to_str().unwrap()], None);
+    assert!(!ok && text.contains("two.txt: 2 frames"), "{text}");
 }

@@ -1,0 +1,356 @@
+//! `fivefold bench voro`: `fivefold tessellate` against `voro++ -r` on the same dump and box,
+//! each as a whole process on one CPU, in turn, round by round: the tessellation target's
+//! figure. Both get the dump's box, so both make the same cells, and the volumes are compared.
+
+use anyhow::{Context, Result, bail};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::Instant;
+
+/// The target: fivefold's whole process at most this share of Voro++'s CPU time (10×).
+const TARGET_SHARE: f64 = 0.1;
+/// Largest relative volume difference for the same cells: Voro++ prints 6 significant digits.
+const VOLUME_AGREEMENT: f64 = 1e-5;
+/// Scratch folder for the inputs and outputs of both programs.
+const WORK: &str = "out/bench-voro";
+
+/// `rounds` rounds of both programs on `dump` (or on the paper run's checkpoint, written as a
+/// dump, when there is none).
+pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
+    if rounds < 2 {
+        bail!("--rounds {rounds}: the voro benchmark needs at least 2 rounds");
+    }
+    let voro = crate::export::on_path("voro++").context(
+        "no `voro++` on PATH (apt-get install voro++, or build github.com/chr1shr/voro)",
+    )?;
+    let work = PathBuf::from(WORK);
+    std::fs::create_dir_all(&work).with_context(|| format!("cannot create {WORK}"))?;
+    let (dump, what) = match dump {
+        Some(p) => (p.to_path_buf(), p.display().to_string()),
+        None => {
+            let cp = Path::new("out/paper/checkpoint.bin");
+            let s = crate::run::resume(cp).with_context(|| {
+                "the voro benchmark needs --dump FILE, or a paper run's checkpoint \
+                 (run `fivefold run configs/paper.toml` first)"
+            })?;
+            let p = work.join("paper.txt");
+            crate::io::atomic_write(&p, crate::io::dump_text(&s.snapshot()).as_bytes())?;
+            let what = format!(
+                "{} written as a dump (its box: the scene's, widened to any sphere beyond it)",
+                cp.display()
+            );
+            (p, what)
+        }
+    };
+    let frames = crate::io::dump::read_dump_without_spins_forces(&dump)?;
+    let [frame] = frames.as_slice() else {
+        bail!(
+            "{}: {} frames; the voro benchmark times a dump of one frame",
+            dump.display(),
+            frames.len()
+        );
+    };
+    let pts = work.join("pts.txt");
+    let mut text = String::with_capacity(80 * frame.ids.len());
+    for ((id, [x, y, z]), r) in frame.ids.iter().zip(&frame.positions).zip(&frame.radii) {
+        let _ = writeln!(text, "{id} {x} {y} {z} {r}");
+    }
+    crate::io::atomic_write(&pts, text.as_bytes())?;
+
+    // A fresh output folder, so that no cells of an earlier dump are compared.
+    let ours_out = work.join("fivefold");
+    if ours_out.exists() {
+        std::fs::remove_dir_all(&ours_out)
+            .with_context(|| format!("cannot clear {}", ours_out.display()))?;
+    }
+    let mut ours = Command::new(std::env::current_exe()?);
+    ours.arg("tessellate")
+        .arg(&dump)
+        .arg("--out")
+        .arg(&ours_out)
+        .env("RAYON_NUM_THREADS", "1");
+    let mut theirs = Command::new(&voro);
+    theirs.arg("-r");
+    for (k, axis) in ["-px", "-py", "-pz"].into_iter().enumerate() {
+        if frame.periodic[k] {
+            theirs.arg(axis);
+        }
+    }
+    for k in 0..3 {
+        theirs
+            .arg(frame.lo[k].to_string())
+            .arg(frame.hi[k].to_string());
+    }
+    theirs.arg(&pts);
+    println!(
+        "voro: {what}: {} spheres, box {:?} … {:?}, periodic {:?}",
+        frame.ids.len(),
+        frame.lo,
+        frame.hi,
+        frame.periodic
+    );
+    println!("voro: `{}` against `{}`", show(&ours), show(&theirs));
+
+    let cpu = pin_to_one_cpu();
+    // One warm-up each (page cache, binaries), whose cells are compared; then the rounds, the
+    // order reversed every other.
+    timed(&mut ours)?;
+    timed(&mut theirs)?;
+    let csv = ours_out.join(format!("cells.{}.csv", frame.timestep));
+    let (n, worst) = compare_volumes(&csv, &pts.with_extension("txt.vol"))?;
+    if worst > VOLUME_AGREEMENT {
+        bail!(
+            "the cells differ from Voro++'s (largest relative volume difference {worst:.1e}, \
+             beyond {VOLUME_AGREEMENT:e}): the times would compare different work"
+        );
+    }
+    println!(
+        "voro: the same cells: {n} volumes, largest relative difference {worst:.1e} (Voro++ prints 6 digits)"
+    );
+    // Per round: [fivefold, Voro++].
+    let mut times: Vec<[Timing; 2]> = Vec::with_capacity(rounds);
+    for r in 0..rounds {
+        let (a, b) = if r % 2 == 0 {
+            let a = timed(&mut ours)?;
+            (a, timed(&mut theirs)?)
+        } else {
+            let b = timed(&mut theirs)?;
+            (timed(&mut ours)?, b)
+        };
+        times.push([a, b]);
+    }
+    match cpu {
+        Some(c) => println!("voro: {rounds} rounds, both pinned to CPU {c}"),
+        None => println!("voro: {rounds} rounds (not pinned: no CPU affinity on this system)"),
+    }
+    let med = |f: fn(&[Timing; 2]) -> f64| {
+        let v: Vec<f64> = times.iter().map(f).collect();
+        median_interval(&v).0
+    };
+    println!(
+        "voro: medians: fivefold CPU {:.3} s (wall {:.3} s), voro++ CPU {:.3} s (wall {:.3} s)",
+        med(|t| t[0].cpu),
+        med(|t| t[0].wall),
+        med(|t| t[1].cpu),
+        med(|t| t[1].wall)
+    );
+    let shares: Vec<f64> = times.iter().map(|t| t[0].cpu / t[1].cpu).collect();
+    let (m, lo, hi, coverage) = median_interval(&shares);
+    let verdict = if hi <= TARGET_SHARE {
+        "met"
+    } else if lo > TARGET_SHARE {
+        "not met"
+    } else {
+        "undecided (the interval holds the threshold)"
+    };
+    println!(
+        "voro: fivefold / voro++ CPU time, round by round: median {m:.3} [{lo:.3}, {hi:.3}] ({:.1} % interval for the median), {:.1}× Voro++; target ≥ {:.0}× (share ≤ {TARGET_SHARE}): {verdict}",
+        coverage * 100.0,
+        1.0 / m,
+        1.0 / TARGET_SHARE
+    );
+    Ok(())
+}
+
+fn show(c: &Command) -> String {
+    let mut s = c.get_program().to_string_lossy().into_owned();
+    for a in c.get_args() {
+        s.push(' ');
+        s.push_str(&a.to_string_lossy());
+    }
+    s
+}
+
+/// Seconds of one run: wall clock, and CPU (user + system).
+struct Timing {
+    wall: f64,
+    cpu: f64,
+}
+
+/// One run of `cmd`, which must succeed.
+fn timed(cmd: &mut Command) -> Result<Timing> {
+    let c0 = children_cpu();
+    let t0 = Instant::now();
+    let out = cmd
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .output()
+        .with_context(|| format!("cannot start `{}`", show(cmd)))?;
+    let wall = t0.elapsed().as_secs_f64();
+    if !out.status.success() {
+        bail!(
+            "`{}` failed ({}): {}",
+            show(cmd),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+    }
+    Ok(Timing {
+        wall,
+        cpu: children_cpu() - c0,
+    })
+}
+
+/// CPU seconds of all waited-for children so far.
+fn children_cpu() -> f64 {
+    // SAFETY: getrusage fills the struct it is given.
+    let ru = unsafe {
+        let mut ru: libc::rusage = std::mem::zeroed();
+        libc::getrusage(libc::RUSAGE_CHILDREN, &mut ru);
+        ru
+    };
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(ru.ru_utime) + s(ru.ru_stime)
+}
+
+/// Keeps this thread, and so the children it starts, on the first CPU it may run on.
+#[cfg(target_os = "linux")]
+fn pin_to_one_cpu() -> Option<usize> {
+    // SAFETY: the set is a plain bit mask, read and written by the calls it is given to.
+    unsafe {
+        let size = std::mem::size_of::<libc::cpu_set_t>();
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, size, &mut set) != 0 {
+            return None;
+        }
+        let cpu = (0..libc::CPU_SETSIZE as usize).find(|&c| libc::CPU_ISSET(c, &set))?;
+        libc::CPU_ZERO(&mut set);
+        libc::CPU_SET(cpu, &mut set);
+        (libc::sched_setaffinity(0, size, &set) == 0).then_some(cpu)
+    }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn pin_to_one_cpu() -> Option<usize> {
+    None
+}
+
+/// Each fivefold cell's volume against Voro++'s (its default radical output, `%i %q %v %r`):
+/// the number compared and the largest relative difference.
+fn compare_volumes(csv: &Path, theirs: &Path) -> Result<(usize, f64)> {
+    let text = std::fs::read_to_string(csv)
+        .with_context(|| format!("cannot read fivefold's output {}", csv.display()))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("{}: no `{name}` column", csv.display()))
+    };
+    let (id, vol) = (col("id")?, col("volume")?);
+    let mut volume = std::collections::HashMap::new();
+    for (k, l) in lines.enumerate() {
+        let f: Vec<&str> = l.split(',').collect();
+        let (i, v) = id_volume(csv, k + 2, f.get(id), f.get(vol))?;
+        volume.insert(i, v);
+    }
+    let text = std::fs::read_to_string(theirs)
+        .with_context(|| format!("cannot read Voro++'s output {}", theirs.display()))?;
+    let mut worst: f64 = 0.0;
+    let mut n = 0;
+    for (k, l) in text.lines().enumerate() {
+        let f: Vec<&str> = l.split_whitespace().collect();
+        let (i, v) = id_volume(theirs, k + 1, f.first(), f.get(4))?;
+        let Some(&ours) = volume.get(&i) else {
+            bail!("sphere {i}: a Voro++ cell that fivefold does not have");
+        };
+        worst = worst.max((ours - v).abs() / ours.abs().max(f64::MIN_POSITIVE));
+        n += 1;
+    }
+    if n != volume.len() {
+        bail!(
+            "fivefold has {} cells, Voro++ {n} (Voro++ leaves empty cells out)",
+            volume.len()
+        );
+    }
+    Ok((n, worst))
+}
+
+/// A line's id and volume, or an error naming the file and the line.
+fn id_volume(file: &Path, line: usize, id: Option<&&str>, v: Option<&&str>) -> Result<(u64, f64)> {
+    let parsed = id
+        .and_then(|i| i.parse().ok())
+        .zip(v.and_then(|v| v.parse().ok()));
+    parsed.with_context(|| format!("{} line {line}: no id and volume", file.display()))
+}
+
+/// The median of `v` and a distribution-free interval for it: the `k`-th smallest and largest
+/// values with the largest `k` whose coverage, 1 − 2 P(B < k) for B ~ Binomial(n, ½), is at least
+/// 95 % (the extremes when no `k` reaches it). Returns (median, low, high, coverage).
+pub(super) fn median_interval(v: &[f64]) -> (f64, f64, f64, f64) {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let n = s.len();
+    if n == 0 {
+        return (f64::NAN, f64::NAN, f64::NAN, 0.0);
+    }
+    let median = if n % 2 == 1 {
+        s[n / 2]
+    } else {
+        0.5 * (s[n / 2 - 1] + s[n / 2])
+    };
+    // P(B ≤ j) for j = 0 …, by the recurrence C(n, j + 1) = C(n, j) (n − j) / (j + 1).
+    let half_n = 0.5f64.powi(n as i32);
+    let (mut term, mut below) = (half_n, 0.0);
+    let mut k = 1;
+    let mut coverage = 1.0 - 2.0 * half_n;
+    for j in 0..n / 2 {
+        below += term; // P(B ≤ j)
+        term *= (n - j) as f64 / (j + 1) as f64;
+        let cov = 1.0 - 2.0 * below;
+        if cov < 0.95 {
+            break;
+        }
+        (k, coverage) = (j + 1, cov);
+    }
+    (median, s[k - 1], s[n - k], coverage)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{compare_volumes, median_interval};
+
+    #[test]
+    fn volumes_are_matched_by_id_and_mismatches_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("cells.5.csv");
+        std::fs::write(&csv, "id,faces,volume\n1,12,2.0\n2,13,3.0\n").unwrap();
+        let vol = dir.path().join("pts.txt.vol");
+        let with = |text: &str| {
+            std::fs::write(&vol, text).unwrap();
+            compare_volumes(&csv, &vol)
+        };
+        // Another order, and one volume 1e-5 off.
+        let (n, worst) = with("2 0 0 0 3.00003 0.5\n1 0 0 0 2 0.5\n").unwrap();
+        assert_eq!(n, 2);
+        assert!((worst - 1e-5).abs() < 1e-12, "{worst}");
+        let err = |text: &str| format!("{:#}", with(text).unwrap_err());
+        assert!(err("1 0 0 0 2 0.5\n").contains("fivefold has 2 cells, Voro++ 1"));
+        assert!(err("1 0 0 0 2 0.5\n3 0 0 0 2 0.5\n").contains("sphere 3"));
+        assert!(err("1 0 0 0 2 0.5\n2 0 0\n").contains("pts.txt.vol line 2"));
+        std::fs::write(&csv, "id,faces,volume\n1,12,two\n").unwrap();
+        assert!(err("1 0 0 0 2 0.5\n").contains("cells.5.csv line 2"));
+    }
+
+    #[test]
+    fn the_median_interval_has_the_binomial_coverage() {
+        // 20 values: the 6th and 15th order statistics, 95.86 % (1 − 2 · 21700 / 2^20).
+        let v: Vec<f64> = (1..=20).rev().map(f64::from).collect();
+        let (m, lo, hi, c) = median_interval(&v);
+        assert_eq!((m, lo, hi), (10.5, 6.0, 15.0));
+        assert!(
+            (c - (1.0 - 2.0 * 21_700.0 / 1_048_576.0)).abs() < 1e-12,
+            "{c}"
+        );
+        // 8 values: only the extremes reach 95 % (99.2 %).
+        let (m, lo, hi, c) = median_interval(&[3.0, 1.0, 2.0, 8.0, 5.0, 4.0, 7.0, 6.0]);
+        assert_eq!((m, lo, hi), (4.5, 1.0, 8.0));
+        assert!((c - (1.0 - 2.0 / 256.0)).abs() < 1e-12, "{c}");
+        // 5 values cannot reach 95 %: the extremes, with what they do cover.
+        let (_, lo, hi, c) = median_interval(&[1.0, 2.0, 3.0, 4.0, 5.0]);
+        assert_eq!((lo, hi), (1.0, 5.0));
+        assert!((c - (1.0 - 2.0 / 32.0)).abs() < 1e-12, "{c}");
+    }
+}
