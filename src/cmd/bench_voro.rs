@@ -12,14 +12,22 @@ use std::time::Instant;
 const TARGET_SHARE: f64 = 0.1;
 /// Largest relative volume difference for the same cells: Voro++ prints 6 significant digits.
 const VOLUME_AGREEMENT: f64 = 1e-5;
+/// Rounds allowed: from the fewest whose extremes give a 95 % interval for the median, to a
+/// count whose binomial sums stay well inside f64's range.
+const ROUNDS: std::ops::RangeInclusive<usize> = 6..=1000;
 /// Scratch folder for the inputs and outputs of both programs.
 const WORK: &str = "out/bench-voro";
 
 /// `rounds` rounds of both programs on `dump` (or on the paper run's checkpoint, written as a
 /// dump, when there is none).
 pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
-    if rounds < 2 {
-        bail!("--rounds {rounds}: the voro benchmark needs at least 2 rounds");
+    if !ROUNDS.contains(&rounds) {
+        bail!(
+            "--rounds {rounds}: the voro benchmark takes {} to {} rounds (6 make the first \
+             interval for the median of at least 95 %)",
+            ROUNDS.start(),
+            ROUNDS.end()
+        );
     }
     let voro = crate::export::on_path("voro++").context(
         "no `voro++` on PATH (apt-get install voro++, or build github.com/chr1shr/voro)",
@@ -54,6 +62,14 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
     let pts = work.join("pts.txt");
     let mut text = String::with_capacity(80 * frame.ids.len());
     for ((id, [x, y, z]), r) in frame.ids.iter().zip(&frame.positions).zip(&frame.radii) {
+        // Voro++ reads ids as a C int.
+        if *id > i32::MAX as u64 {
+            bail!(
+                "{}: atom id {id} is beyond what Voro++ reads (a C int, at most {})",
+                dump.display(),
+                i32::MAX
+            );
+        }
         let _ = writeln!(text, "{id} {x} {y} {z} {r}");
     }
     crate::io::atomic_write(&pts, text.as_bytes())?;
@@ -64,7 +80,8 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
         std::fs::remove_dir_all(&ours_out)
             .with_context(|| format!("cannot clear {}", ours_out.display()))?;
     }
-    let mut ours = Command::new(std::env::current_exe()?);
+    let exe = std::env::current_exe().context("cannot find this program's own executable")?;
+    let mut ours = Command::new(exe);
     ours.arg("tessellate")
         .arg(&dump)
         .arg("--out")
@@ -98,7 +115,7 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
     timed(&mut ours)?;
     timed(&mut theirs)?;
     let csv = ours_out.join(format!("cells.{}.csv", frame.timestep));
-    let (n, worst) = compare_volumes(&csv, &pts.with_extension("txt.vol"))?;
+    let (n, empty, worst) = compare_volumes(&csv, &pts.with_extension("txt.vol"))?;
     if worst > VOLUME_AGREEMENT {
         bail!(
             "the cells differ from Voro++'s (largest relative volume difference {worst:.1e}, \
@@ -106,7 +123,7 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
         );
     }
     println!(
-        "voro: the same cells: {n} volumes, largest relative difference {worst:.1e} (Voro++ prints 6 digits)"
+        "voro: the same cells: {n} volumes, largest relative difference {worst:.1e} (Voro++ prints 6 digits); {empty} empty cells, which Voro++ leaves out"
     );
     // Per round: [fivefold, Voro++].
     let mut times: Vec<[Timing; 2]> = Vec::with_capacity(rounds);
@@ -121,8 +138,8 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
         times.push([a, b]);
     }
     match cpu {
-        Some(c) => println!("voro: {rounds} rounds, both pinned to CPU {c}"),
-        None => println!("voro: {rounds} rounds (not pinned: no CPU affinity on this system)"),
+        Ok(c) => println!("voro: {rounds} rounds, both pinned to CPU {c}"),
+        Err(why) => println!("voro: {rounds} rounds, not pinned to one CPU: {why}"),
     }
     let med = |f: fn(&[Timing; 2]) -> f64| {
         let v: Vec<f64> = times.iter().map(f).collect();
@@ -137,7 +154,9 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
     );
     let shares: Vec<f64> = times.iter().map(|t| t[0].cpu / t[1].cpu).collect();
     let (m, lo, hi, coverage) = median_interval(&shares);
-    let verdict = if hi <= TARGET_SHARE {
+    let verdict = if coverage < 0.95 {
+        "undecided (the interval covers less than 95 %)"
+    } else if hi <= TARGET_SHARE {
         "met"
     } else if lo > TARGET_SHARE {
         "not met"
@@ -206,29 +225,36 @@ fn children_cpu() -> f64 {
 
 /// Keeps this thread, and so the children it starts, on the first CPU it may run on.
 #[cfg(target_os = "linux")]
-fn pin_to_one_cpu() -> Option<usize> {
+fn pin_to_one_cpu() -> Result<usize, String> {
+    let failed = |call: &str| format!("{call}: {}", std::io::Error::last_os_error());
     // SAFETY: the set is a plain bit mask, read and written by the calls it is given to.
     unsafe {
         let size = std::mem::size_of::<libc::cpu_set_t>();
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         if libc::sched_getaffinity(0, size, &mut set) != 0 {
-            return None;
+            return Err(failed("sched_getaffinity"));
         }
-        let cpu = (0..libc::CPU_SETSIZE as usize).find(|&c| libc::CPU_ISSET(c, &set))?;
+        let cpu = (0..libc::CPU_SETSIZE as usize)
+            .find(|&c| libc::CPU_ISSET(c, &set))
+            .ok_or("no CPU in this thread's affinity mask")?;
         libc::CPU_ZERO(&mut set);
         libc::CPU_SET(cpu, &mut set);
-        (libc::sched_setaffinity(0, size, &set) == 0).then_some(cpu)
+        if libc::sched_setaffinity(0, size, &set) != 0 {
+            return Err(failed("sched_setaffinity"));
+        }
+        Ok(cpu)
     }
 }
 
 #[cfg(not(target_os = "linux"))]
-fn pin_to_one_cpu() -> Option<usize> {
-    None
+fn pin_to_one_cpu() -> Result<usize, String> {
+    Err("CPU affinity is set only on Linux".into())
 }
 
 /// Each fivefold cell's volume against Voro++'s (its default radical output, `%i %q %v %r`):
-/// the number compared and the largest relative difference.
-fn compare_volumes(csv: &Path, theirs: &Path) -> Result<(usize, f64)> {
+/// the number compared, the number of fivefold's empty cells (which Voro++ does not write), and
+/// the largest relative difference.
+fn compare_volumes(csv: &Path, theirs: &Path) -> Result<(usize, usize, f64)> {
     let text = std::fs::read_to_string(csv)
         .with_context(|| format!("cannot read fivefold's output {}", csv.display()))?;
     let mut lines = text.lines();
@@ -239,33 +265,43 @@ fn compare_volumes(csv: &Path, theirs: &Path) -> Result<(usize, f64)> {
             .position(|h| *h == name)
             .with_context(|| format!("{}: no `{name}` column", csv.display()))
     };
-    let (id, vol) = (col("id")?, col("volume")?);
+    let (id, vol, is_empty) = (col("id")?, col("volume")?, col("empty")?);
     let mut volume = std::collections::HashMap::new();
+    let mut empty = 0;
     for (k, l) in lines.enumerate() {
         let f: Vec<&str> = l.split(',').collect();
         let (i, v) = id_volume(csv, k + 2, f.get(id), f.get(vol))?;
-        volume.insert(i, v);
+        if f.get(is_empty) == Some(&"1") {
+            empty += 1;
+            continue;
+        }
+        if volume.insert(i, v).is_some() {
+            bail!("{} line {}: atom id {i} again", csv.display(), k + 2);
+        }
     }
     let text = std::fs::read_to_string(theirs)
         .with_context(|| format!("cannot read Voro++'s output {}", theirs.display()))?;
     let mut worst: f64 = 0.0;
-    let mut n = 0;
+    let mut seen = std::collections::HashSet::new();
     for (k, l) in text.lines().enumerate() {
         let f: Vec<&str> = l.split_whitespace().collect();
         let (i, v) = id_volume(theirs, k + 1, f.first(), f.get(4))?;
         let Some(&ours) = volume.get(&i) else {
-            bail!("sphere {i}: a Voro++ cell that fivefold does not have");
+            bail!("sphere {i}: a Voro++ cell that fivefold has not, or has empty");
         };
+        if !seen.insert(i) {
+            bail!("{} line {}: sphere {i} again", theirs.display(), k + 1);
+        }
         worst = worst.max((ours - v).abs() / ours.abs().max(f64::MIN_POSITIVE));
-        n += 1;
     }
-    if n != volume.len() {
+    if seen.len() != volume.len() {
         bail!(
-            "fivefold has {} cells, Voro++ {n} (Voro++ leaves empty cells out)",
-            volume.len()
+            "fivefold has {} non-empty cells, Voro++ {}: the cells are not the same",
+            volume.len(),
+            seen.len()
         );
     }
-    Ok((n, worst))
+    Ok((seen.len(), empty, worst))
 }
 
 /// A line's id and volume, or an error naming the file and the line.
@@ -316,22 +352,30 @@ mod tests {
     fn volumes_are_matched_by_id_and_mismatches_named() {
         let dir = tempfile::tempdir().unwrap();
         let csv = dir.path().join("cells.5.csv");
-        std::fs::write(&csv, "id,faces,volume\n1,12,2.0\n2,13,3.0\n").unwrap();
+        std::fs::write(
+            &csv,
+            "id,faces,volume,empty\n1,12,2.0,0\n2,13,3.0,0\n4,0,0,1\n",
+        )
+        .unwrap();
         let vol = dir.path().join("pts.txt.vol");
         let with = |text: &str| {
             std::fs::write(&vol, text).unwrap();
             compare_volumes(&csv, &vol)
         };
-        // Another order, and one volume 1e-5 off.
-        let (n, worst) = with("2 0 0 0 3.00003 0.5\n1 0 0 0 2 0.5\n").unwrap();
-        assert_eq!(n, 2);
+        // Another order, one volume 1e-5 off, and fivefold's empty cell 4 not in Voro++'s.
+        let (n, empty, worst) = with("2 0 0 0 3.00003 0.5\n1 0 0 0 2 0.5\n").unwrap();
+        assert_eq!((n, empty), (2, 1));
         assert!((worst - 1e-5).abs() < 1e-12, "{worst}");
         let err = |text: &str| format!("{:#}", with(text).unwrap_err());
-        assert!(err("1 0 0 0 2 0.5\n").contains("fivefold has 2 cells, Voro++ 1"));
+        assert!(err("1 0 0 0 2 0.5\n").contains("fivefold has 2 non-empty cells, Voro++ 1"));
         assert!(err("1 0 0 0 2 0.5\n3 0 0 0 2 0.5\n").contains("sphere 3"));
+        assert!(err("1 0 0 0 2 0.5\n4 0 0 0 2 0.5\n").contains("sphere 4"));
+        assert!(err("1 0 0 0 2 0.5\n1 0 0 0 2 0.5\n").contains("line 2: sphere 1 again"));
         assert!(err("1 0 0 0 2 0.5\n2 0 0\n").contains("pts.txt.vol line 2"));
-        std::fs::write(&csv, "id,faces,volume\n1,12,two\n").unwrap();
+        std::fs::write(&csv, "id,faces,volume,empty\n1,12,two,0\n").unwrap();
         assert!(err("1 0 0 0 2 0.5\n").contains("cells.5.csv line 2"));
+        std::fs::write(&csv, "id,faces,volume,empty\n1,12,2,0\n1,12,2,0\n").unwrap();
+        assert!(err("1 0 0 0 2 0.5\n").contains("line 3: atom id 1 again"));
     }
 
     #[test]
@@ -352,5 +396,18 @@ mod tests {
         let (_, lo, hi, c) = median_interval(&[1.0, 2.0, 3.0, 4.0, 5.0]);
         assert_eq!((lo, hi), (1.0, 5.0));
         assert!((c - (1.0 - 2.0 / 32.0)).abs() < 1e-12, "{c}");
+        // One value, and none.
+        assert_eq!(median_interval(&[2.0]), (2.0, 2.0, 2.0, 0.0));
+        assert!(median_interval(&[]).0.is_nan());
+        // 1000 values (the most rounds allowed): the normal approximation, n/2 ± 1.96 √n / 2,
+        // gives the 469th and 532nd; the exact sum stays finite and just above 95 %.
+        let v: Vec<f64> = (1..=1000).map(f64::from).collect();
+        let (m, lo, hi, c) = median_interval(&v);
+        assert_eq!(m, 500.5);
+        assert!(
+            (468.0..=470.0).contains(&lo) && hi == 1001.0 - lo,
+            "{lo} {hi}"
+        );
+        assert!((0.95..0.96).contains(&c), "{c}");
     }
 }

@@ -175,28 +175,18 @@ fn bench_voro_compares_the_same_cells_and_states_its_verdict() {
     let dir = tempfile::tempdir().unwrap();
     let (spheres, bx) = packing(12, 10, 3);
     let (dump, _) = write_inputs(dir.path(), &spheres, &bx);
-    let bench = |args: &[&str], path: Option<&str>| {
-        let mut c = Command::new(BIN);
-        c.current_dir(dir.path()).args(["bench", "voro"]).args(args);
-        if let Some(p) = path {
-            c.env("PATH", p);
-        }
-        let out = c.output().unwrap();
-        let text = String::from_utf8_lossy(&out.stdout).into_owned()
-            + &String::from_utf8_lossy(&out.stderr);
-        (out.status.success(), text)
-    };
+    let bench = |args: &[&str], path: Option<&str>| bench_voro(dir.path(), args, path);
     let d = dump.to_str().unwrap();
     // Refusals that need no Voro++: too few rounds, and no `voro++` to be found.
-    let (ok, text) = bench(&["--dump", d, "--rounds", "1"], None);
-    assert!(!ok && text.contains("--rounds 1"), "{text}");
+    let (ok, text) = bench(&["--dump", d, "--rounds", "5"], None);
+    assert!(!ok && text.contains("--rounds 5"), "{text}");
     let (ok, text) = bench(&["--dump", d], Some(""));
     assert!(!ok && text.contains("no `voro++` on PATH"), "{text}");
     if on_path("voro++").is_none() {
         println!("skipped the timed part: no `voro++` on PATH (apt-get install voro++)");
         return;
     }
-    let (ok, text) = bench(&["--dump", d, "--rounds", "3"], None);
+    let (ok, text) = bench(&["--dump", d, "--rounds", "6"], None);
     assert!(ok, "{text}");
     assert!(
         text.contains(&format!("the same cells: {} volumes", spheres.len())),
@@ -217,10 +207,63 @@ fn bench_voro_compares_the_same_cells_and_states_its_verdict() {
         verdict.contains("interval for the median") && verdict.contains("target ≥ 10×"),
         "{verdict}"
     );
+    // median [lo, hi] (coverage %): the interval holds the median, and 6 rounds give 96.9 %.
+    let numbers: Vec<f64> = verdict
+        .split(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .filter_map(|t| t.parse().ok())
+        .collect();
+    let [m, lo, hi, coverage] = numbers[..4] else {
+        panic!("{verdict}")
+    };
+    assert!(0.0 < lo && lo <= m && m <= hi, "{verdict}");
+    assert_eq!(coverage, 96.9, "{verdict}");
+}
+
+/// `fivefold bench voro` in `dir` with `args`, and `PATH` when given: success, and all it printed.
+fn bench_voro(dir: &Path, args: &[&str], path: Option<&str>) -> (bool, String) {
+    let mut c = Command::new(BIN);
+    c.current_dir(dir).args(["bench", "voro"]).args(args);
+    if let Some(p) = path {
+        c.env("PATH", p);
+    }
+    let out = c.output().unwrap();
+    let text =
+        String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    (out.status.success(), text)
+}
+
+#[test]
+fn bench_voro_refuses_other_cells_and_several_frames() {
+    // A stand-in `voro++` that writes every volume as 1 (its last argument is the input): the
+    // benchmark must refuse to time different work. It needs no Voro++.
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = tempfile::tempdir().unwrap();
+    let bin = dir.path().join("bin");
+    std::fs::create_dir(&bin).unwrap();
+    let stub = bin.join("voro++");
+    std::fs::write(
+        &stub,
+        "#!/bin/sh\nfor last; do :; done\nawk '{print $1, $2, $3, $4, 1.0, $5}' \"$last\" > \"$last.vol\"\n",
+    )
+    .unwrap();
+    std::fs::set_permissions(&stub, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    let (spheres, bx) = packing(12, 10, 5);
+    let (dump, _) = write_inputs(dir.path(), &spheres, &bx);
+    let (ok, text) = bench_voro(dir.path(), &["--dump", dump.to_str().unwrap()], Some(&path));
+    assert!(
+        !ok && text.contains("the cells differ from Voro++'s"),
+        "{text}"
+    );
+    assert!(!text.contains("round by round"), "timed anyway: {text}");
     // A dump of two frames is refused, with its name.
     let two = dir.path().join("two.txt");
     let one = std::fs::read_to_string(&dump).unwrap();
     std::fs::write(&two, one.repeat(2)).unwrap();
-    let (ok, text) = bench(&["--dump", two.to_str().unwrap()], None);
+    let (ok, text) = bench_voro(dir.path(), &["--dump", two.to_str().unwrap()], Some(&path));
     assert!(!ok && text.contains("two.txt: 2 frames"), "{text}");
 }
