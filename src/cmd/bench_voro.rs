@@ -1,7 +1,9 @@
 //! `fivefold bench voro`: `fivefold tessellate` against `voro++ -r` on the same dump and box,
 //! each as a whole process on one CPU, in turn, round by round: the tessellation target's
 //! figure. Both get the dump's box, so both make the same cells, and the volumes are compared.
+//! Where that box leaves room beyond the spheres, the same is done again in the box cut to them.
 
+use crate::io::dump::DumpFrame;
 use anyhow::{Context, Result, bail};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -59,9 +61,7 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
             frames.len()
         );
     };
-    let pts = work.join("pts.txt");
-    let mut text = String::with_capacity(80 * frame.ids.len());
-    for ((id, [x, y, z]), r) in frame.ids.iter().zip(&frame.positions).zip(&frame.radii) {
+    for id in &frame.ids {
         // Voro++ reads ids as a C int.
         if *id > i32::MAX as u64 {
             bail!(
@@ -70,36 +70,7 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
                 i32::MAX
             );
         }
-        let _ = writeln!(text, "{id} {x} {y} {z} {r}");
     }
-    crate::io::atomic_write(&pts, text.as_bytes())?;
-
-    // A fresh output folder, so that no cells of an earlier dump are compared.
-    let ours_out = work.join("fivefold");
-    if ours_out.exists() {
-        std::fs::remove_dir_all(&ours_out)
-            .with_context(|| format!("cannot clear {}", ours_out.display()))?;
-    }
-    let exe = std::env::current_exe().context("cannot find this program's own executable")?;
-    let mut ours = Command::new(exe);
-    ours.arg("tessellate")
-        .arg(&dump)
-        .arg("--out")
-        .arg(&ours_out)
-        .env("RAYON_NUM_THREADS", "1");
-    let mut theirs = Command::new(&voro);
-    theirs.arg("-r");
-    for (k, axis) in ["-px", "-py", "-pz"].into_iter().enumerate() {
-        if frame.periodic[k] {
-            theirs.arg(axis);
-        }
-    }
-    for k in 0..3 {
-        theirs
-            .arg(frame.lo[k].to_string())
-            .arg(frame.hi[k].to_string());
-    }
-    theirs.arg(&pts);
     println!(
         "voro: {what}: {} spheres, box {:?} … {:?}, periodic {:?}",
         frame.ids.len(),
@@ -107,52 +78,209 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
         frame.hi,
         frame.periodic
     );
-    println!("voro: `{}` against `{}`", show(&ours), show(&theirs));
+    let exe = std::env::current_exe().context("cannot find this program's own executable")?;
+    let progs = (exe.as_path(), voro.as_path());
+    let mut pairs = vec![pair(
+        progs,
+        &work,
+        "dump",
+        &dump,
+        frame,
+        [frame.lo, frame.hi],
+    )?];
+    // Where the box leaves room beyond the spheres on a bounded axis (as a LAMMPS box does above
+    // a top plate), the same spheres again in the box cut to them: Voro++ is much faster there.
+    if let Some(cut) = cut_box(frame) {
+        let text = std::fs::read_to_string(&dump)
+            .with_context(|| format!("cannot read {}", dump.display()))?;
+        match with_box(&text, frame, cut) {
+            Some(t) => {
+                let p = work.join("cut.txt");
+                crate::io::atomic_write(&p, t.as_bytes())?;
+                println!(
+                    "voro: cut box: {:?} … {:?}, the spheres' extent on the bounded axes",
+                    cut[0], cut[1]
+                );
+                pairs.push(pair(progs, &work, "cut", &p, frame, cut)?);
+            }
+            None => {
+                println!("voro: no second box: the dump's BOX BOUNDS lines are not `lo hi` pairs")
+            }
+        }
+    }
 
     let cpu = pin_to_one_cpu();
     // One warm-up each (page cache, binaries), whose cells are compared; then the rounds, the
     // order reversed every other.
-    timed(&mut ours)?;
-    timed(&mut theirs)?;
-    let csv = ours_out.join(format!("cells.{}.csv", frame.timestep));
-    let (n, empty, worst) = compare_volumes(&csv, &pts.with_extension("txt.vol"))?;
-    if worst > VOLUME_AGREEMENT {
-        bail!(
-            "the cells differ from Voro++'s (largest relative volume difference {worst:.1e}, \
-             beyond {VOLUME_AGREEMENT:e}): the times would compare different work"
+    for p in &mut pairs {
+        println!(
+            "voro: {}: `{}` against `{}`",
+            p.label,
+            show(&p.ours),
+            show(&p.theirs)
+        );
+        timed(&mut p.ours)?;
+        timed(&mut p.theirs)?;
+        let (n, empty, worst) = compare_volumes(&p.csv, &p.vol)?;
+        if worst > VOLUME_AGREEMENT {
+            bail!(
+                "{}: the cells differ from Voro++'s (largest relative volume difference \
+                 {worst:.1e}, beyond {VOLUME_AGREEMENT:e}): the times would compare different work",
+                p.label
+            );
+        }
+        println!(
+            "voro: {}: the same cells: {n} volumes, largest relative difference {worst:.1e} (Voro++ prints 6 digits); {empty} empty cells, which Voro++ leaves out",
+            p.label
         );
     }
-    println!(
-        "voro: the same cells: {n} volumes, largest relative difference {worst:.1e} (Voro++ prints 6 digits); {empty} empty cells, which Voro++ leaves out"
-    );
-    // Per round: [fivefold, Voro++].
-    let mut times: Vec<[Timing; 2]> = Vec::with_capacity(rounds);
     for r in 0..rounds {
-        let (a, b) = if r % 2 == 0 {
-            let a = timed(&mut ours)?;
-            (a, timed(&mut theirs)?)
+        let order: Vec<usize> = if r % 2 == 0 {
+            (0..2 * pairs.len()).collect()
         } else {
-            let b = timed(&mut theirs)?;
-            (timed(&mut ours)?, b)
+            (0..2 * pairs.len()).rev().collect()
         };
-        times.push([a, b]);
+        let mut round = vec![[Timing::default(), Timing::default()]; pairs.len()];
+        for k in order {
+            let p = &mut pairs[k / 2];
+            round[k / 2][k % 2] = timed(if k % 2 == 0 {
+                &mut p.ours
+            } else {
+                &mut p.theirs
+            })?;
+        }
+        for (p, t) in pairs.iter_mut().zip(round) {
+            p.times.push(t);
+        }
     }
     match cpu {
-        Ok(c) => println!("voro: {rounds} rounds, both pinned to CPU {c}"),
+        Ok(c) => println!("voro: {rounds} rounds, all pinned to CPU {c}"),
         Err(why) => println!("voro: {rounds} rounds, not pinned to one CPU: {why}"),
     }
+    for p in &pairs {
+        report(p);
+    }
+    Ok(())
+}
+
+/// Both programs on one box, and their times round by round ([fivefold, Voro++]).
+struct Pair {
+    label: String,
+    ours: Command,
+    theirs: Command,
+    csv: PathBuf,
+    vol: PathBuf,
+    times: Vec<[Timing; 2]>,
+}
+
+/// The two commands for `dump` (whose spheres are `frame`'s) in the box `[lo, hi]`, with their
+/// own input and output files under `work`, named by `tag`.
+fn pair(
+    (exe, voro): (&Path, &Path),
+    work: &Path,
+    tag: &str,
+    dump: &Path,
+    frame: &DumpFrame,
+    [lo, hi]: [[f64; 3]; 2],
+) -> Result<Pair> {
+    let pts = work.join(format!("pts-{tag}.txt"));
+    let mut text = String::with_capacity(80 * frame.ids.len());
+    for ((id, [x, y, z]), r) in frame.ids.iter().zip(&frame.positions).zip(&frame.radii) {
+        let _ = writeln!(text, "{id} {x} {y} {z} {r}");
+    }
+    crate::io::atomic_write(&pts, text.as_bytes())?;
+    // A fresh output folder, so that no cells of an earlier dump are compared.
+    let out = work.join(format!("fivefold-{tag}"));
+    if out.exists() {
+        std::fs::remove_dir_all(&out).with_context(|| format!("cannot clear {}", out.display()))?;
+    }
+    let mut ours = Command::new(exe);
+    ours.arg("tessellate")
+        .arg(dump)
+        .arg("--out")
+        .arg(&out)
+        .env("RAYON_NUM_THREADS", "1");
+    let mut theirs = Command::new(voro);
+    theirs.arg("-r");
+    for (k, axis) in ["-px", "-py", "-pz"].into_iter().enumerate() {
+        if frame.periodic[k] {
+            theirs.arg(axis);
+        }
+    }
+    for k in 0..3 {
+        theirs.arg(lo[k].to_string()).arg(hi[k].to_string());
+    }
+    theirs.arg(&pts);
+    Ok(Pair {
+        label: format!("{tag} box"),
+        ours,
+        theirs,
+        csv: out.join(format!("cells.{}.csv", frame.timestep)),
+        vol: pts.with_extension("txt.vol"),
+        times: Vec::new(),
+    })
+}
+
+/// The box cut to the spheres on each bounded axis (never beyond the dump's), when that is
+/// smaller than the dump's box by more than a millionth of its size on some axis.
+fn cut_box(frame: &DumpFrame) -> Option<[[f64; 3]; 2]> {
+    let (mut lo, mut hi) = (frame.lo, frame.hi);
+    let mut smaller = false;
+    for k in (0..3).filter(|&k| !frame.periodic[k]) {
+        let (a, b) = frame
+            .positions
+            .iter()
+            .zip(&frame.radii)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (p, r)| {
+                (a.min(p[k] - r), b.max(p[k] + r))
+            });
+        let tol = 1e-6 * (frame.hi[k] - frame.lo[k]);
+        (lo[k], hi[k]) = (a.max(frame.lo[k]), b.min(frame.hi[k]));
+        smaller |= lo[k] > frame.lo[k] + tol || hi[k] < frame.hi[k] - tol;
+    }
+    smaller.then_some([lo, hi])
+}
+
+/// The one-frame dump `text` with its bounded axes' `BOX BOUNDS` lines set to `box`, the rest
+/// byte for byte; `None` if those lines are not `lo hi` pairs (a triclinic box).
+fn with_box(text: &str, frame: &DumpFrame, [lo, hi]: [[f64; 3]; 2]) -> Option<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut it = text.split_inclusive('\n');
+    while let Some(l) = it.next() {
+        lines.push(l.to_string());
+        if l.trim_start().starts_with("ITEM: BOX BOUNDS") {
+            for k in 0..3 {
+                let line = it.next()?;
+                if line.split_whitespace().count() != 2 {
+                    return None;
+                }
+                let end = if line.ends_with("\r\n") { "\r\n" } else { "\n" };
+                lines.push(if frame.periodic[k] {
+                    line.to_string()
+                } else {
+                    format!("{} {}{end}", lo[k], hi[k])
+                });
+            }
+        }
+    }
+    Some(lines.concat())
+}
+
+/// The medians and the ratio round by round, with its interval and the verdict.
+fn report(p: &Pair) {
     let med = |f: fn(&[Timing; 2]) -> f64| {
-        let v: Vec<f64> = times.iter().map(f).collect();
+        let v: Vec<f64> = p.times.iter().map(f).collect();
         median_interval(&v).0
     };
     println!(
-        "voro: medians: fivefold CPU {:.3} s (wall {:.3} s), voro++ CPU {:.3} s (wall {:.3} s)",
+        "voro: {}: medians: fivefold CPU {:.3} s (wall {:.3} s), voro++ CPU {:.3} s (wall {:.3} s)",
+        p.label,
         med(|t| t[0].cpu),
         med(|t| t[0].wall),
         med(|t| t[1].cpu),
         med(|t| t[1].wall)
     );
-    let shares: Vec<f64> = times.iter().map(|t| t[0].cpu / t[1].cpu).collect();
+    let shares: Vec<f64> = p.times.iter().map(|t| t[0].cpu / t[1].cpu).collect();
     let (m, lo, hi, coverage) = median_interval(&shares);
     let verdict = if coverage < 0.95 {
         "undecided (the interval covers less than 95 %)"
@@ -164,12 +292,12 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
         "undecided (the interval holds the threshold)"
     };
     println!(
-        "voro: fivefold / voro++ CPU time, round by round: median {m:.3} [{lo:.3}, {hi:.3}] ({:.1} % interval for the median), {:.1}× Voro++; target ≥ {:.0}× (share ≤ {TARGET_SHARE}): {verdict}",
+        "voro: {}: fivefold / voro++ CPU time, round by round: median {m:.3} [{lo:.3}, {hi:.3}] ({:.1} % interval for the median), {:.1}× Voro++; target ≥ {:.0}× (share ≤ {TARGET_SHARE}): {verdict}",
+        p.label,
         coverage * 100.0,
         1.0 / m,
         1.0 / TARGET_SHARE
     );
-    Ok(())
 }
 
 fn show(c: &Command) -> String {
@@ -182,6 +310,7 @@ fn show(c: &Command) -> String {
 }
 
 /// Seconds of one run: wall clock, and CPU (user + system).
+#[derive(Clone, Copy, Default)]
 struct Timing {
     wall: f64,
     cpu: f64,
@@ -346,7 +475,49 @@ pub(super) fn median_interval(v: &[f64]) -> (f64, f64, f64, f64) {
 
 #[cfg(test)]
 mod tests {
-    use super::{compare_volumes, median_interval};
+    use super::{DumpFrame, compare_volumes, cut_box, median_interval, with_box};
+
+    fn frame(hi_z: f64) -> DumpFrame {
+        DumpFrame {
+            lo: [0.0, 0.0, -1.0],
+            hi: [4.0, 4.0, hi_z],
+            periodic: [true, true, false],
+            ids: vec![1, 2],
+            positions: vec![[1.0, 1.0, 0.5], [3.0, 5.0, 2.0]],
+            radii: vec![0.5, 0.25],
+            ..DumpFrame::default()
+        }
+    }
+
+    #[test]
+    fn the_cut_box_is_the_spheres_extent_on_bounded_axes_only() {
+        // Room below and above on z: cut to 0 … 2.25; x and y stay periodic and whole, even
+        // where a sphere lies beyond them.
+        assert_eq!(
+            cut_box(&frame(10.0)),
+            Some([[0.0, 0.0, 0.0], [4.0, 4.0, 2.25]])
+        );
+        // A sphere beyond the box does not widen it.
+        let mut f = frame(10.0);
+        f.positions[1][2] = 12.0;
+        assert_eq!(cut_box(&f), Some([[0.0, 0.0, 0.0], [4.0, 4.0, 10.0]]));
+        // No room: no second box.
+        let mut f = frame(2.25);
+        f.lo[2] = 0.0;
+        assert_eq!(cut_box(&f), None);
+    }
+
+    #[test]
+    fn a_new_box_changes_only_the_bounded_axes_lines() {
+        let f = frame(10.0);
+        let cut = [[0.0, 0.0, 0.0], [4.0, 4.0, 2.25]];
+        let text = "ITEM: TIMESTEP\r\n3\r\nITEM: BOX BOUNDS pp pp ff\r\n0 4\r\n0 4\r\n-1 10\r\nITEM: ATOMS id x y z radius\r\n1 1 1 0.5 0.5\r\n";
+        let new = with_box(text, &f, cut).unwrap();
+        assert_eq!(new, text.replace("-1 10\r\n", "0 2.25\r\n"));
+        let tri = "ITEM: BOX BOUNDS xy xz yz pp pp ff\n0 4 0\n0 4 0\n-1 10 0\nITEM: ATOMS id\n";
+        assert_eq!(with_box(tri, &f, cut), None);
+        assert_eq!(with_box("ITEM: BOX BOUNDS pp pp ff\n0 4\n", &f, cut), None);
+    }
 
     #[test]
     fn volumes_are_matched_by_id_and_mismatches_named() {

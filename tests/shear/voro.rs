@@ -217,6 +217,15 @@ fn bench_voro_compares_the_same_cells_and_states_its_verdict() {
     };
     assert!(0.0 < lo && lo <= m && m <= hi, "{verdict}");
     assert_eq!(coverage, 96.9, "{verdict}");
+    // The box has room above the spheres: the box cut to them is timed too, on the same cells.
+    assert!(
+        text.contains(&format!(
+            "cut box: the same cells: {} volumes",
+            spheres.len()
+        )),
+        "{text}"
+    );
+    assert_eq!(text.matches("round by round: median").count(), 2, "{text}");
 }
 
 /// `fivefold bench voro` in `dir` with `args`, and `PATH` when given: success, and all it printed.
