@@ -80,12 +80,18 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
     );
     let exe = std::env::current_exe().context("cannot find this program's own executable")?;
     let progs = (exe.as_path(), voro.as_path());
+    // Voro++'s input, `id x y z r`: the same spheres for every box.
+    let mut pts = String::with_capacity(80 * frame.ids.len());
+    for ((id, [x, y, z]), r) in frame.ids.iter().zip(&frame.positions).zip(&frame.radii) {
+        let _ = writeln!(pts, "{id} {x} {y} {z} {r}");
+    }
+    let spheres = (frame, pts.as_str());
     let mut pairs = vec![pair(
         progs,
         &work,
         "dump",
         &dump,
-        frame,
+        spheres,
         [frame.lo, frame.hi],
     )?];
     // Where the box leaves room beyond the spheres on a bounded axis (as a LAMMPS box does above
@@ -101,7 +107,7 @@ pub(super) fn voro(dump: Option<&Path>, rounds: usize) -> Result<()> {
                     "voro: cut box: {:?} … {:?}, the spheres' extent on the bounded axes",
                     cut[0], cut[1]
                 );
-                pairs.push(pair(progs, &work, "cut", &p, frame, cut)?);
+                pairs.push(pair(progs, &work, "cut", &p, spheres, cut)?);
             }
             None => {
                 println!("voro: no second box: the dump's BOX BOUNDS lines are not `lo hi` pairs")
@@ -173,22 +179,19 @@ struct Pair {
     times: Vec<[Timing; 2]>,
 }
 
-/// The two commands for `dump` (whose spheres are `frame`'s) in the box `[lo, hi]`, with their
-/// own input and output files under `work`, named by `tag`.
+/// The two commands for `dump` (whose spheres are `frame`'s, `pts_text` their lines for Voro++)
+/// in the box `[lo, hi]`, with their own input and output files under `work`, named by `tag`
+/// (Voro++ writes its output beside its input).
 fn pair(
     (exe, voro): (&Path, &Path),
     work: &Path,
     tag: &str,
     dump: &Path,
-    frame: &DumpFrame,
+    (frame, pts_text): (&DumpFrame, &str),
     [lo, hi]: [[f64; 3]; 2],
 ) -> Result<Pair> {
     let pts = work.join(format!("pts-{tag}.txt"));
-    let mut text = String::with_capacity(80 * frame.ids.len());
-    for ((id, [x, y, z]), r) in frame.ids.iter().zip(&frame.positions).zip(&frame.radii) {
-        let _ = writeln!(text, "{id} {x} {y} {z} {r}");
-    }
-    crate::io::atomic_write(&pts, text.as_bytes())?;
+    crate::io::atomic_write(&pts, pts_text.as_bytes())?;
     // A fresh output folder, so that no cells of an earlier dump are compared.
     let out = work.join(format!("fivefold-{tag}"));
     if out.exists() {
@@ -242,13 +245,16 @@ fn cut_box(frame: &DumpFrame) -> Option<[[f64; 3]; 2]> {
 }
 
 /// The one-frame dump `text` with its bounded axes' `BOX BOUNDS` lines set to `box`, the rest
-/// byte for byte; `None` if those lines are not `lo hi` pairs (a triclinic box).
+/// byte for byte; `None` if there is no such header or its lines are not `lo hi` pairs (a
+/// triclinic box).
 fn with_box(text: &str, frame: &DumpFrame, [lo, hi]: [[f64; 3]; 2]) -> Option<String> {
     let mut lines: Vec<String> = Vec::new();
+    let mut found = false;
     let mut it = text.split_inclusive('\n');
     while let Some(l) = it.next() {
         lines.push(l.to_string());
-        if l.trim_start().starts_with("ITEM: BOX BOUNDS") {
+        if crate::io::dump::is_item_header(l, "BOX BOUNDS") {
+            found = true;
             for k in 0..3 {
                 let line = it.next()?;
                 if line.split_whitespace().count() != 2 {
@@ -263,7 +269,7 @@ fn with_box(text: &str, frame: &DumpFrame, [lo, hi]: [[f64; 3]; 2]) -> Option<St
             }
         }
     }
-    Some(lines.concat())
+    found.then(|| lines.concat())
 }
 
 /// The medians and the ratio round by round, with its interval and the verdict.

@@ -182,7 +182,13 @@ fn frame_bounds(text: &str) -> Vec<usize> {
 
 /// Whether the parser reads `line` as the header `ITEM: TIMESTEP`.
 fn is_timestep_header(line: &str) -> bool {
-    item_rest(line.trim(), "TIMESTEP").is_some()
+    is_item_header(line, "TIMESTEP")
+}
+
+/// Whether the parser reads `line` as the header `ITEM: want` (e.g. `BOX BOUNDS`), whatever
+/// follows it on the line.
+pub(crate) fn is_item_header(line: &str, want: &str) -> bool {
+    item_rest(line.trim(), want).is_some()
 }
 
 /// What follows `ITEM: want` on the trimmed line `l`, trimmed, if `l` is that header.

@@ -3,6 +3,7 @@
 //! two. Skips what needs `voro++` without it on `PATH` (CI installs Debian's, Voro++ 0.4.6).
 
 use fivefold::export::on_path;
+use fivefold::io::table::read_csv;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
@@ -77,25 +78,37 @@ fn fivefold_cells(dump: &Path, out: &Path) -> HashMap<u64, Cell> {
         "tessellate failed: {}",
         String::from_utf8_lossy(&run.stderr)
     );
-    let text = std::fs::read_to_string(out.join("cells.7.csv")).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    let (id, vol, faces, empty) = (col("id"), col("volume"), col("faces"), col("empty"));
-    let n3 = col("n3");
-    lines
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            assert_eq!(f[empty], "0", "an empty cell where Voro++ has one: {l}");
-            let by_edges = std::array::from_fn(|k| f[n3 + k].parse().unwrap());
+    let rows: Vec<CellRow> = read_csv(&out.join("cells.7.csv")).unwrap();
+    rows.into_iter()
+        .map(|r| {
+            assert_eq!(
+                r.empty, 0,
+                "an empty cell where Voro++ has one: sphere {}",
+                r.id
+            );
             let cell = Cell {
-                volume: f[vol].parse().unwrap(),
-                faces: f[faces].parse().unwrap(),
-                by_edges,
+                volume: r.volume,
+                faces: r.faces,
+                by_edges: [r.n3, r.n4, r.n5, r.n6, r.n7, r.n8],
             };
-            (f[id].parse().unwrap(), cell)
+            (r.id, cell)
         })
         .collect()
+}
+
+/// The columns of `cells.<timestep>.csv` that are compared, read by name.
+#[derive(serde::Deserialize)]
+struct CellRow {
+    id: u64,
+    volume: f64,
+    faces: u32,
+    n3: u32,
+    n4: u32,
+    n5: u32,
+    n6: u32,
+    n7: u32,
+    n8: u32,
+    empty: u8,
 }
 
 /// Voro++'s cells: `%i %v %s %A` is id, volume, face count and the faces' edge-count table.
