@@ -287,7 +287,7 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 .get(a)
                 .is_some_and(|w| !w.is_empty() && w.bytes().all(|c| c == b'p'));
         }
-        for a in 0..3 {
+        for (a, axis) in AXES.iter().enumerate() {
             let (ln, l) = self.next("box bounds")?;
             let w: Vec<&str> = l.split_whitespace().collect();
             if w.len() == 3 {
@@ -308,6 +308,13 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 } else {
                     f.hi[a] = v;
                 }
+            }
+            let (lo, hi) = (f.lo[a], f.hi[a]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(self.err(
+                    ln,
+                    format!("box bounds on {axis}: {lo:?} … {hi:?} is not a finite interval"),
+                ));
             }
         }
         let (ln, cols) = self.item("ATOMS")?;
@@ -414,16 +421,36 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 };
                 let bad =
                     |what: &str| self.err(ln, format!("cannot parse {what} '{}'", short(tok)));
+                // a run that blew up writes nan or inf: refused, as nothing downstream can use it
+                let num = |what: &str| match parse_f64(tok) {
+                    Some(v) if v.is_finite() => Ok(v),
+                    Some(_) => Err(self.err(ln, format!("{what} '{}' is not finite", short(tok)))),
+                    None => Err(bad(what)),
+                };
                 match *c {
                     Col::Id => id = parse_num(tok).ok_or_else(|| bad("id"))?,
                     Col::Type => ty = parse_num(tok).ok_or_else(|| bad("type"))?,
-                    Col::X(a) => x[a] = parse_f64(tok).ok_or_else(|| bad("coordinate"))?,
-                    Col::Radius => r = parse_f64(tok).ok_or_else(|| bad("radius"))?,
-                    Col::Diameter => r = 0.5 * parse_f64(tok).ok_or_else(|| bad("diameter"))?,
-                    Col::V(a) => vv[a] = parse_f64(tok).ok_or_else(|| bad("velocity"))?,
-                    Col::Omega(a) => ww[a] = parse_f64(tok).ok_or_else(|| bad("omega"))?,
-                    Col::F(a) => ff[a] = parse_f64(tok).ok_or_else(|| bad("force"))?,
+                    Col::X(a) => x[a] = num("coordinate")?,
+                    Col::Radius => r = num("radius")?,
+                    Col::Diameter => r = 0.5 * num("diameter")?,
+                    Col::V(a) => vv[a] = num("velocity")?,
+                    Col::Omega(a) => ww[a] = num("omega")?,
+                    Col::F(a) => ff[a] = num("force")?,
                     Col::Ignore => {}
+                }
+            }
+            if r < 0.0 {
+                return Err(self.err(ln, format!("radius {r:?} is negative")));
+            }
+            for (a, axis) in AXES.iter().enumerate() {
+                let len = f.hi[a] - f.lo[a];
+                if f.periodic[a] && 2.0 * r > len {
+                    return Err(self.err(
+                        ln,
+                        format!(
+                            "radius {r:?} is more than half the periodic box length {len:?} on {axis}: the sphere would overlap its own image"
+                        ),
+                    ));
                 }
             }
             if toks.next().is_some() {
@@ -467,6 +494,9 @@ fn short(s: &str) -> String {
 fn parse_num<T: std::str::FromStr>(s: &str) -> Option<T> {
     s.trim().parse().ok()
 }
+
+/// Axis names for messages.
+const AXES: [&str; 3] = ["x", "y", "z"];
 
 fn parse_f64(s: &str) -> Option<f64> {
     s.trim().parse().ok()

@@ -11,7 +11,8 @@
 //! `cell.rs` (one convex cell and its plane cut, kept as face loops), `dual.rs` (the
 //! cell as vertex triples while it is cut), `grid.rs` (the spheres binned into
 //! blocks), `search.rs` (the nearest-first search that cuts a cell, with its
-//! workspace); this file validates the input and measures the cells.
+//! workspace; its far phase in `search/far.rs`); this file validates the input and
+//! measures the cells.
 //!
 //! Heavily overlapping spheres may have an empty power cell; such cells are
 //! reported (`CellStats::empty`, `Tessellation::empty_cells`), never dropped.
@@ -128,6 +129,12 @@ pub enum TessError {
     },
     #[error("too many spheres ({0}); at most u32::MAX - 1 are supported")]
     TooMany(usize),
+    #[error(
+        "sphere {index}: its cell would need at least {blocks:.3e} grid blocks searched (at most {} along an axis and {} in all); a cell far longer than a periodic length of the box does this",
+        search::FAR_SPAN_MAX,
+        search::FAR_VISITS_MAX
+    )]
+    TooFar { index: usize, blocks: f64 },
 }
 
 fn validate(input: &TessInput) -> Result<(), TessError> {
@@ -205,15 +212,15 @@ impl Tessellator {
         self.grid.pos.is_empty()
     }
 
-    /// Full geometry of cell `i` (`None` when the cell is empty or `i` is out
-    /// of range).
+    /// Full geometry of cell `i` (`None` when the cell is empty, when [`Tessellator::run`]
+    /// would refuse it as [`TessError::TooFar`], or when `i` is out of range).
     pub fn cell(&self, i: usize) -> Option<Cell> {
         if i >= self.len() {
             return None;
         }
         let mut ws = SearchWorkspace::default();
         match self.grid.compute(i, &mut ws) {
-            CellOutcome::Empty => None,
+            CellOutcome::Empty | CellOutcome::TooFar { .. } => None,
             _ => Some({
                 let mut poly = Poly::default();
                 ws.dual.write_poly(&mut poly);
@@ -222,10 +229,11 @@ impl Tessellator {
         }
     }
 
-    /// All cells' statistics, in parallel.
-    pub fn run(&self, filters: &Filters) -> Tessellation {
+    /// All cells' statistics, in parallel. Refuses ([`TessError::TooFar`], naming the first
+    /// such sphere) when a cell's search would be unbounded in practice.
+    pub fn run(&self, filters: &Filters) -> Result<Tessellation, TessError> {
         let n = self.len();
-        let out: Vec<(CellStats, bool)> = (0..n)
+        let out: Vec<(CellStats, CellOutcome)> = (0..n)
             .into_par_iter()
             .with_min_len(64)
             .map_init(Scratch::default, |sc, i| self.stats(i, filters, sc, false))
@@ -235,16 +243,23 @@ impl Tessellator {
             empty_cells: Vec::new(),
             degenerate_cells: Vec::new(),
         };
-        for (i, (c, degenerate)) in out.into_iter().enumerate() {
+        let too_far = out.iter().enumerate().find_map(|(i, (_, o))| match *o {
+            CellOutcome::TooFar { blocks } => Some((i, blocks)),
+            _ => None,
+        });
+        if let Some((index, blocks)) = too_far {
+            return Err(TessError::TooFar { index, blocks });
+        }
+        for (i, (c, outcome)) in out.into_iter().enumerate() {
             if c.empty {
                 t.empty_cells.push(i as u32);
             }
-            if degenerate {
+            if outcome == CellOutcome::Degenerate {
                 t.degenerate_cells.push(i as u32);
             }
             t.cells.push(c);
         }
-        t
+        Ok(t)
     }
 
     /// Statistics of cell `i`, measured on the dual representation (or, with
@@ -256,21 +271,22 @@ impl Tessellator {
         filters: &Filters,
         sc: &mut Scratch,
         via_loops: bool,
-    ) -> (CellStats, bool) {
+    ) -> (CellStats, CellOutcome) {
         let outcome = self.grid.compute(i, &mut sc.search);
         let r = self.grid.radii[i];
         let sphere = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-        if let CellOutcome::Empty = outcome {
-            return (
-                CellStats {
+        match outcome {
+            CellOutcome::Empty => {
+                let empty = CellStats {
                     empty: true,
                     packing_fraction: f64::INFINITY,
                     ..CellStats::default()
-                },
-                false,
-            );
+                };
+                return (empty, outcome);
+            }
+            CellOutcome::TooFar { .. } => return (CellStats::default(), outcome),
+            CellOutcome::Ok | CellOutcome::Degenerate => {}
         }
-        let degenerate = matches!(outcome, CellOutcome::Degenerate);
         sc.faces.clear();
         sc.edge_len.clear();
         let measured = if via_loops {
@@ -364,14 +380,14 @@ impl Tessellator {
                 raw_faces: sc.faces.len() as u32,
                 raw_edges_per_face_sum: raw_edges,
             },
-            degenerate,
+            outcome,
         )
     }
 }
 
 /// Radical tessellation of all spheres.
 pub fn tessellate(input: &TessInput, filters: &Filters) -> Result<Tessellation, TessError> {
-    Ok(Tessellator::new(input)?.run(filters))
+    Tessellator::new(input)?.run(filters)
 }
 
 /// Full geometry of the cell of sphere `i` (builds the search grid, O(N)).

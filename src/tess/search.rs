@@ -16,11 +16,18 @@
 //!    using the cell's bounding box, which splits into one term per axis.
 //!    This only visits blocks that can possibly contain a cutter, so cells
 //!    that reach a distant wall stay cheap.
+//!    It lives in `search/far.rs`, with the limits beyond which a cell is
+//!    refused rather than searched for ever.
 
 use super::cell::{Clip, FaceSource};
 use super::dual::Dual;
 use super::grid::{Grid, K0};
 use super::vector::dot;
+
+mod far;
+
+use far::FarCell;
+pub(crate) use far::{FAR_SPAN_MAX, FAR_VISITS_MAX};
 
 /// Number of nearest candidate planes of phase 1a that are cut in sorted
 /// order (the rest follows unsorted).
@@ -64,12 +71,18 @@ fn near_k(o: [i32; 3]) -> [usize; 3] {
 }
 
 /// Result of computing one cell.
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum CellOutcome {
     Ok,
     Empty,
     /// Tolerance retries were exhausted; the cell is usable but some planes
     /// could not be applied.
     Degenerate,
+    /// The far search would span or visit more than [`FAR_SPAN_MAX`] or [`FAR_VISITS_MAX`]
+    /// blocks (at least this many): the cell is not computed.
+    TooFar {
+        blocks: f64,
+    },
 }
 
 /// What the search of one thread reuses from cell to cell: the cell being cut and the
@@ -235,64 +248,17 @@ impl Grid {
         // Blocks left in the list have D >= d_c (or the list was exhausted);
         // blocks outside it have D >= phase1_reach.
         if st.dc2.sqrt() > self.phase1_reach {
-            // phase 2: separable bounding-box criterion
-            let (vmin, vmax) = ws.dual.aabb();
-            let mut gmin = [0.0; 3];
-            let mut m = [0.0; 3];
-            for a in 0..3 {
-                let up = vmax[a].max(0.0);
-                let dn = (-vmin[a]).max(0.0);
-                gmin[a] = -0.5 * up.max(dn).powi(2);
-                m[a] = vmax[a].abs().max(vmin[a].abs());
-            }
-            let mut lists: [Vec<(i32, f64)>; 3] = [Vec::new(), Vec::new(), Vec::new()];
-            for a in 0..3 {
-                let c = thr - (gmin[0] + gmin[1] + gmin[2] - gmin[a]);
-                let t = m[a] + (m[a] * m[a] + 2.0 * c).max(0.0).sqrt();
-                let mut u0 = ((xi[a] - t - self.glo[a]) / self.bs[a]).floor() as i64;
-                let mut u1 = ((xi[a] + t - self.glo[a]) / self.bs[a]).floor() as i64;
-                if !self.periodic[a] {
-                    u0 = u0.max(0);
-                    u1 = u1.min(self.nb[a] as i64 - 1);
-                }
-                // guard against absurd ranges
-                u0 = u0.max(home[a] as i64 - 1_000_000);
-                u1 = u1.min(home[a] as i64 + 1_000_000);
-                for u in u0..=u1 {
-                    let b0 = self.glo[a] + u as f64 * self.bs[a] - xi[a];
-                    let b1 = b0 + self.bs[a];
-                    let g = g_min(b0, b1, vmin[a], vmax[a]);
-                    if g < c {
-                        lists[a].push((u as i32, g));
-                    }
-                }
-            }
-            let gz_min = lists[2].iter().map(|e| e.1).fold(f64::INFINITY, f64::min);
-            let gy_min = lists[1].iter().map(|e| e.1).fold(f64::INFINITY, f64::min);
-            for &(ux, gx) in &lists[0] {
-                if gx + gy_min + gz_min >= thr {
-                    continue;
-                }
-                for &(uy, gy) in &lists[1] {
-                    if gx + gy + gz_min >= thr {
-                        continue;
-                    }
-                    for &(uz, gz) in &lists[2] {
-                        if gx + gy + gz >= thr {
-                            continue;
-                        }
-                        let u = [ux, uy, uz];
-                        let cheb = (0..3).map(|a| (u[a] - home[a]).abs()).max().unwrap();
-                        if cheb <= K0 {
-                            continue;
-                        }
-                        match self.cut_block(i, xi, ri2, u, ws, &mut st, tol_mul, skip_failures) {
-                            BlockResult::Continue => {}
-                            BlockResult::Empty => return Some(CellOutcome::Empty),
-                            BlockResult::Failed => return None,
-                        }
-                    }
-                }
+            let far = FarCell {
+                i,
+                xi,
+                ri2,
+                home,
+                thr,
+                tol_mul,
+                skip_failures,
+            };
+            if let Err(v) = self.far_search(&far, ws, &mut st) {
+                return v;
             }
         }
         Some(if st.degenerate {
@@ -358,24 +324,6 @@ impl Grid {
             [nr.off[0][k[0]], nr.off[1][k[1]], nr.off[2][k[2]]],
             nr.zs[0][k[0]] && nr.zs[1][k[1]] && nr.zs[2][k[2]],
         ))
-    }
-
-    /// Cut the cell by all spheres of the (unwrapped) block `u`.
-    #[inline]
-    #[allow(clippy::too_many_arguments)]
-    fn cut_block(
-        &self,
-        i: usize,
-        xi: [f64; 3],
-        ri2: f64,
-        u: [i32; 3],
-        ws: &mut SearchWorkspace,
-        st: &mut SearchState,
-        tol_mul: f64,
-        skip_failures: bool,
-    ) -> BlockResult {
-        let blk = self.block(xi, u);
-        self.cut_range(i, ri2, blk, ws, st, tol_mul, skip_failures)
     }
 
     /// Cut the cell by all spheres of a block (as returned by

@@ -291,7 +291,7 @@ fn poisson_voronoi_statistics() {
 /// Euler characteristic, the Σ(6−k)n_k = 12 identity and volume sums.
 fn invariants(s: &Set, generic: bool) {
     let tz = Tessellator::new(&s.input()).unwrap();
-    let t = tz.run(&Filters::NONE);
+    let t = tz.run(&Filters::NONE).unwrap();
     assert!(t.degenerate_cells.is_empty());
     let vs = volume_sum(&t);
     assert!(
@@ -342,4 +342,34 @@ fn invariants_polydisperse_overlapping() {
         *r = rng.range(0.05, 1.2);
     }
     invariants(&s, true);
+}
+
+/// A cell far longer than a periodic length would need ~1e299 periodic images searched: it is
+/// refused at once, naming the sphere. The same column 1e-4 m wide is computed, and its volume
+/// is the column's.
+#[test]
+fn cell_far_longer_than_a_periodic_length_is_refused() {
+    let positions = [[0.0, 0.0, 0.1]];
+    let radii = [0.001];
+    let column = |width: f64| TessInput {
+        positions: &positions,
+        radii: &radii,
+        lo: [0.0, 0.0, -0.0182],
+        hi: [width, width, 0.5462],
+        periodic: [true, true, false],
+    };
+    let err = tessellate(&column(1e-300), &Filters::default()).unwrap_err();
+    assert!(
+        matches!(err, TessError::TooFar { index: 0, blocks } if blocks > 1e290),
+        "{err}"
+    );
+    assert!(err.to_string().starts_with("sphere 0: "), "{err}");
+    assert!(Tessellator::new(&column(1e-300)).unwrap().cell(0).is_none());
+    let t = tessellate(&column(1e-4), &Filters::NONE).unwrap();
+    let v = 1e-4 * 1e-4 * (0.5462 + 0.0182);
+    assert!(
+        (t.cells[0].volume / v - 1.0).abs() < 1e-9,
+        "{}",
+        t.cells[0].volume
+    );
 }
