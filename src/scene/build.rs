@@ -2,10 +2,8 @@
 //! time step), then grains, walls, the time step and the stages. The checks that need the built
 //! geometry (box against interaction range, grains inside the walls) are made here.
 
-use super::{Built, DiameterIs, Scene, SceneError, ShearStart, Stage, WallKind};
-use crate::dem::packing::{
-    bidisperse_radii, random_sequential, small_radius_from_mean_diameter, triangular_monolayer,
-};
+use super::{Built, Scene, SceneError, ShearStart, Stage, WallKind};
+use crate::dem::packing::{bidisperse_radii, random_sequential, triangular_monolayer};
 use crate::dem::stability::{Limits, TimeStep, choose_time_step};
 use crate::dem::walls::{PlaneWall, Plate, Servo};
 use crate::dem::{Domain, World};
@@ -99,12 +97,7 @@ impl Scene {
     fn radii(&self) -> Radii {
         let (generated, r_small) = match &self.grains.generate {
             Some(g) => {
-                let rs = match g.diameter_is {
-                    DiameterIs::Small => 0.5 * g.diameter,
-                    DiameterIs::Mean => {
-                        small_radius_from_mean_diameter(g.diameter, g.size_ratio, g.small_fraction)
-                    }
-                };
+                let rs = g.small_radius();
                 (
                     bidisperse_radii(g.count, rs, g.size_ratio, g.small_fraction, g.seed),
                     rs,

@@ -105,6 +105,31 @@ pub struct GenerateSpec {
     pub speed: f64,
 }
 
+impl GenerateSpec {
+    /// The small grains' radius, m, whichever diameter `diameter` names.
+    pub fn small_radius(&self) -> f64 {
+        match self.diameter_is {
+            DiameterIs::Small => 0.5 * self.diameter,
+            DiameterIs::Mean => crate::dem::packing::small_radius_from_mean_diameter(
+                self.diameter,
+                self.size_ratio,
+                self.small_fraction,
+            ),
+        }
+    }
+
+    /// The grains' total volume, m³ (number-weighted mixture of small and large spheres).
+    pub fn solid_volume(&self) -> f64 {
+        let rs = self.small_radius();
+        let f = self.small_fraction;
+        let mean = 4.0 / 3.0
+            * std::f64::consts::PI
+            * rs.powi(3)
+            * (f + (1.0 - f) * self.size_ratio.powi(3));
+        self.count as f64 * mean
+    }
+}
+
 fn one() -> f64 {
     1.0
 }

@@ -104,6 +104,10 @@ fn refusals() -> Vec<(&'static str, Change)> {
             s.grains.generate.as_mut().unwrap().count = 0
         }),
         (
+            "x.toml: `grains.generate.count`: 1000000000000 grains hold 1.063e8 times the domain's volume, so they cannot fit; enlarge domain.size or lower the count",
+            |s| s.grains.generate.as_mut().unwrap().count = 1_000_000_000_000,
+        ),
+        (
             "x.toml: `grains.generate.diameter`: must be > 0 m, got -0.007",
             |s| s.grains.generate.as_mut().unwrap().diameter = -0.007,
         ),
@@ -243,11 +247,18 @@ fn build_refusals_keep_their_messages() {
     let cases: Vec<(&str, Box<BuildChange>)> = vec![
         (
             "x.toml: `domain.size`: periodic edge x = 0.02 m is shorter than twice the interaction range 1.015e-2 m; enlarge the box",
-            Box::new(|s| s.domain.size[0] = 0.02),
+            // few grains, so that they fit the smaller box and this check is the one that refuses
+            Box::new(|s| {
+                s.domain.size[0] = 0.02;
+                s.grains.generate.as_mut().unwrap().count = 100;
+            }),
         ),
         (
             "x.toml: `domain.size`: the gap between the rough plates is smaller than two grain diameters",
-            Box::new(|s| s.domain.size[2] = 0.025),
+            Box::new(|s| {
+                s.domain.size[2] = 0.025;
+                s.grains.generate.as_mut().unwrap().count = 100;
+            }),
         ),
         (
             "x.toml: `grains.generate.region_lo`: insertion region is empty: lo [0, 0, 0.0091] hi [0.1, 0.1, 0]",
@@ -264,10 +275,10 @@ fn build_refusals_keep_their_messages() {
             Box::new(move |s| s.grains.list = vec![listed([0.05, 0.05, 0.269])]),
         ),
         (
-            "x.toml: grains: only 745 of 20000 grains fitted in the region without overlap (solid fraction reached 0.117); enlarge the region or ask for fewer grains",
+            "x.toml: grains: only 745 of 5000 grains fitted in the region without overlap (solid fraction reached 0.117); enlarge the region or ask for fewer grains",
             Box::new(|s| {
                 let g = s.grains.generate.as_mut().unwrap();
-                g.count = 20_000;
+                g.count = 5_000;
                 g.attempts = 10;
             }),
         ),

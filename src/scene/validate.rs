@@ -163,6 +163,20 @@ impl Scene {
                 ),
                 ("grains.generate.speed", Some(gen_.speed), NON_NEGATIVE, ""),
             ])?;
+            // Grains cannot hold more than the domain's volume (a mixture of sizes may pack
+            // beyond fcc's 0.74, so 1 is the bound); this also keeps an absurd count from
+            // reaching the allocator.
+            let box_volume: f64 = d.size.iter().product();
+            let filled = gen_.solid_volume() / box_volume;
+            if filled >= 1.0 {
+                return bad(
+                    "grains.generate.count",
+                    format!(
+                        "{} grains hold {filled:.3e} times the domain's volume, so they cannot fit; enlarge domain.size or lower the count",
+                        gen_.count
+                    ),
+                );
+            }
         }
         for (k, gr) in g.list.iter().enumerate() {
             check(&[(
