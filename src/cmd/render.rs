@@ -90,11 +90,7 @@ fn parse_range(s: &str) -> Result<(f32, f32), String> {
         .split_once(':')
         .ok_or_else(|| format!("range `{s}`: expected lo:hi"))?;
     let p = |x: &str| {
-        x.trim()
-            .parse::<f32>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("range `{s}`: `{x}` is not a number"))
+        crate::render::view::finite_f32(x).map_err(|why| format!("range `{s}`: `{x}` {why}"))
     };
     let (lo, hi) = (p(a)?, p(b)?);
     if hi <= lo {

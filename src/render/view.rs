@@ -455,6 +455,19 @@ pub fn parse_color_by(s: &str) -> Result<ColorBy, String> {
     })
 }
 
+/// A finite `f32` from a flag's text, or why not: "is not a number", "is not finite", or, for a
+/// finite number that `f32` cannot hold, "is beyond the range of a picture's values (±3.4e38)".
+pub fn finite_f32(s: &str) -> Result<f32, &'static str> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) if s.trim().parse::<f64>().is_ok_and(f64::is_finite) => {
+            Err("is beyond the range of a picture's values (±3.4e38)")
+        }
+        Ok(_) => Err("is not finite"),
+        Err(_) => Err("is not a number"),
+    }
+}
+
 /// Parses `axis:center:thickness`, e.g. `x:0.05:0.02` (axis x, y, z or 0, 1, 2; lengths in m).
 pub fn parse_slab(text: &str) -> Result<Slab, String> {
     let parts: Vec<&str> = text.split(':').collect();
@@ -470,11 +483,7 @@ pub fn parse_slab(text: &str) -> Result<Slab, String> {
         a => return Err(format!("slab `{text}`: axis `{a}` is not x, y or z")),
     };
     let num = |s: &str, what: &str| -> Result<f32, String> {
-        s.trim()
-            .parse::<f32>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("slab `{text}`: {what} `{s}` is not a number"))
+        finite_f32(s).map_err(|why| format!("slab `{text}`: {what} `{s}` {why}"))
     };
     let center = num(parts[1], "center")?;
     let thickness = num(parts[2], "thickness")?;

@@ -165,4 +165,12 @@ fn slab_parsing() {
     for bad in ["x:0.05", "w:1:1", "x:a:1", "y:1:-1", "x:1:0"] {
         assert!(parse_slab(bad).is_err(), "{bad}");
     }
+    // each refusal says what is wrong with the value
+    let e = |t: &str| parse_slab(t).unwrap_err();
+    assert_eq!(e("x:a:1"), "slab `x:a:1`: center `a` is not a number");
+    assert_eq!(e("y:nan:1"), "slab `y:nan:1`: center `nan` is not finite");
+    assert_eq!(
+        e("y:0.1:1e300"),
+        "slab `y:0.1:1e300`: thickness `1e300` is beyond the range of a picture's values (±3.4e38)"
+    );
 }
