@@ -63,6 +63,19 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
     if frames.is_empty() {
         bail!("{}: no frames", a.dump.display());
     }
+    // one cells.<timestep>.csv a frame: a repeated timestep would overwrite its cells
+    let mut seen = std::collections::BTreeMap::new();
+    for (k, f) in frames.iter().enumerate() {
+        if let Some(first) = seen.insert(f.timestep, k) {
+            bail!(
+                "{}: timestep {} stands in frames {} and {} (counting from 1), and each frame writes cells.<timestep>.csv",
+                a.dump.display(),
+                f.timestep,
+                first + 1,
+                k + 1
+            );
+        }
+    }
     let roles = decide_roles(&frames, a.walls.as_ref().map(|w| w.0.as_slice()))
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.dump.display()))?;
     println!("{roles}");
@@ -116,8 +129,14 @@ fn tessellate_frame(
 ) -> Result<(String, Tessellation)> {
     let t0 = std::time::Instant::now();
     let input = input_of(f);
-    let t = tessellate(&input, filters)
-        .with_context(|| format!("{}: timestep {}", a.dump.display(), f.timestep))?;
+    let t = tessellate(&input, filters).map_err(|e| {
+        // the dump's own atom id, where the error names a sphere by its index
+        let atom = e
+            .sphere()
+            .and_then(|i| f.ids.get(i))
+            .map_or(String::new(), |id| format!(" (atom id {id})"));
+        anyhow::anyhow!("{}: timestep {}{atom}: {e}", a.dump.display(), f.timestep)
+    })?;
     let wall = t0.elapsed().as_secs_f64();
     // Statistics cover the grains of every grain type.
     let s = summarize(&t, |i| !roles.is_wall(f.type_of(i)));

@@ -287,7 +287,7 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 .get(a)
                 .is_some_and(|w| !w.is_empty() && w.bytes().all(|c| c == b'p'));
         }
-        for (a, axis) in AXES.iter().enumerate() {
+        for a in 0..3 {
             let (ln, l) = self.next("box bounds")?;
             let w: Vec<&str> = l.split_whitespace().collect();
             if w.len() == 3 {
@@ -308,13 +308,6 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 } else {
                     f.hi[a] = v;
                 }
-            }
-            let (lo, hi) = (f.lo[a], f.hi[a]);
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(self.err(
-                    ln,
-                    format!("box bounds on {axis}: {lo:?} … {hi:?} is not a finite interval"),
-                ));
             }
         }
         let (ln, cols) = self.item("ATOMS")?;
@@ -393,6 +386,8 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         let mut v = has_v.then(|| Vec::with_capacity(cap));
         let mut w = has_w.then(|| Vec::with_capacity(cap));
         let mut fo = has_f.then(|| Vec::with_capacity(cap));
+        // atom lines are consecutive: atom k stands on line first_line + k
+        let mut first_line = 0;
         for k in 0..n {
             let (ln, l) = match self.lines.next() {
                 Some((k0, l)) if !l.trim_start().starts_with("ITEM:") => {
@@ -421,40 +416,23 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 };
                 let bad =
                     |what: &str| self.err(ln, format!("cannot parse {what} '{}'", short(tok)));
-                // a run that blew up writes nan or inf: refused, as nothing downstream can use it
-                let num = |what: &str| match parse_f64(tok) {
-                    Some(v) if v.is_finite() => Ok(v),
-                    Some(_) => Err(self.err(ln, format!("{what} '{}' is not finite", short(tok)))),
-                    None => Err(bad(what)),
-                };
                 match *c {
                     Col::Id => id = parse_num(tok).ok_or_else(|| bad("id"))?,
                     Col::Type => ty = parse_num(tok).ok_or_else(|| bad("type"))?,
-                    Col::X(a) => x[a] = num("coordinate")?,
-                    Col::Radius => r = num("radius")?,
-                    Col::Diameter => r = 0.5 * num("diameter")?,
-                    Col::V(a) => vv[a] = num("velocity")?,
-                    Col::Omega(a) => ww[a] = num("omega")?,
-                    Col::F(a) => ff[a] = num("force")?,
+                    Col::X(a) => x[a] = parse_f64(tok).ok_or_else(|| bad("coordinate"))?,
+                    Col::Radius => r = parse_f64(tok).ok_or_else(|| bad("radius"))?,
+                    Col::Diameter => r = 0.5 * parse_f64(tok).ok_or_else(|| bad("diameter"))?,
+                    Col::V(a) => vv[a] = parse_f64(tok).ok_or_else(|| bad("velocity"))?,
+                    Col::Omega(a) => ww[a] = parse_f64(tok).ok_or_else(|| bad("omega"))?,
+                    Col::F(a) => ff[a] = parse_f64(tok).ok_or_else(|| bad("force"))?,
                     Col::Ignore => {}
-                }
-            }
-            if r < 0.0 {
-                return Err(self.err(ln, format!("radius {r:?} is negative")));
-            }
-            for (a, axis) in AXES.iter().enumerate() {
-                let len = f.hi[a] - f.lo[a];
-                if f.periodic[a] && 2.0 * r > len {
-                    return Err(self.err(
-                        ln,
-                        format!(
-                            "radius {r:?} is more than half the periodic box length {len:?} on {axis}: the sphere would overlap its own image"
-                        ),
-                    ));
                 }
             }
             if toks.next().is_some() {
                 return Err(self.err(ln, columns_found(map.len(), l)));
+            }
+            if k == 0 {
+                first_line = ln;
             }
             f.ids.push(id);
             f.types.push(ty);
@@ -473,6 +451,16 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         f.velocities = v;
         f.omegas = w;
         f.forces = fo;
+        if let Some((first, again)) = repeated_id(&f.ids) {
+            return Err(self.err(
+                first_line + again,
+                format!(
+                    "atom id {} again (first on line {})",
+                    f.ids[again],
+                    first_line + first
+                ),
+            ));
+        }
         Ok(f)
     }
 }
@@ -495,8 +483,21 @@ fn parse_num<T: std::str::FromStr>(s: &str) -> Option<T> {
     s.trim().parse().ok()
 }
 
-/// Axis names for messages.
-const AXES: [&str; 3] = ["x", "y", "z"];
+/// The first repeated id in file order, as (index of its first occurrence, index of the
+/// repeat); `None` when every id is distinct. Ids in ascending order (LAMMPS's `dump_modify
+/// sort id`) take one pass.
+fn repeated_id(ids: &[u64]) -> Option<(usize, usize)> {
+    if ids.windows(2).all(|w| w[0] < w[1]) {
+        return None;
+    }
+    let mut order: Vec<usize> = (0..ids.len()).collect();
+    order.sort_unstable_by_key(|&k| (ids[k], k));
+    order
+        .windows(2)
+        .filter(|w| ids[w[0]] == ids[w[1]])
+        .map(|w| (w[0], w[1]))
+        .min_by_key(|&(_, again)| again)
+}
 
 fn parse_f64(s: &str) -> Option<f64> {
     s.trim().parse().ok()

@@ -140,7 +140,12 @@ pub fn parse_types(s: &str) -> Result<Vec<u32>, String> {
 /// Decides the roles of the types in `frames` (the first frame decides; every frame must
 /// hold the same types). `given` are the wall types named by the user. Errors name the reason.
 pub fn decide_roles(frames: &[DumpFrame], given: Option<&[u32]>) -> Result<TypeRoles, String> {
-    let first = frames.first().ok_or("the dump has no frames")?;
+    // An empty frame says nothing about roles: the types come from the first frame with atoms.
+    let first = frames
+        .iter()
+        .find(|f| !f.positions.is_empty())
+        .or(frames.first())
+        .ok_or("the dump has no frames")?;
     let mut counts = BTreeMap::new();
     for k in 0..first.positions.len() {
         *counts.entry(first.type_of(k)).or_insert(0usize) += 1;
@@ -219,7 +224,7 @@ pub fn species_of(radii: &[f64]) -> (Vec<Species>, (f64, f64)) {
 /// The types that form thin rigid layers at the bounded z faces (see [`RoleRule::Layers`]).
 fn layer_types(frames: &[DumpFrame], counts: &BTreeMap<u32, usize>) -> Vec<u32> {
     let mut walls: Vec<u32> = counts.keys().copied().collect();
-    for f in frames {
+    for f in frames.iter().filter(|f| !f.positions.is_empty()) {
         // A frame without face layers has no wall type.
         let Some(faces) = FaceLayers::of(f) else {
             return vec![];
@@ -240,7 +245,8 @@ struct FaceLayers {
 }
 
 impl FaceLayers {
-    /// `None` for an empty frame or a packing too thin to have two layers.
+    /// `None` for an empty frame (which [`layer_types`] skips) or a packing too thin to have two
+    /// layers.
     fn of(f: &DumpFrame) -> Option<FaceLayers> {
         let n = f.positions.len();
         if n == 0 {
@@ -355,6 +361,29 @@ mod tests {
         assert!(e.contains("type 4"), "{e}");
         let e = decide_roles(&[f], Some(&[1, 2, 3])).unwrap_err();
         assert!(e.contains("no grains"), "{e}");
+    }
+
+    /// A frame with no atoms (LAMMPS writes one for an empty group) changes no role, first or
+    /// among others.
+    #[test]
+    fn an_empty_frame_changes_no_role() {
+        let f = cell([2, 3], [1, 1], 1.0);
+        let empty = DumpFrame {
+            timestep: 5,
+            ..DumpFrame::default()
+        };
+        for frames in [
+            vec![f.clone(), empty.clone(), f.clone()],
+            vec![empty.clone(), f.clone()],
+        ] {
+            let r = decide_roles(&frames, None).unwrap();
+            assert_eq!(
+                (r.walls.clone(), r.grains.clone()),
+                (vec![2, 3], vec![1]),
+                "{r}"
+            );
+            assert_eq!(r.species[0].count + r.species[1].count, 40);
+        }
     }
 
     #[test]

@@ -130,11 +130,24 @@ pub enum TessError {
     #[error("too many spheres ({0}); at most u32::MAX - 1 are supported")]
     TooMany(usize),
     #[error(
-        "sphere {index}: its cell would need at least {blocks:.3e} grid blocks searched (at most {} along an axis and {} in all); a cell far longer than a periodic length of the box does this",
+        "sphere {index}: its cell would need at least {blocks:.3e} grid blocks considered (at most {} along an axis and {} in all); a cell far longer than a periodic length of the box, or reaching far beyond the spheres on a bounded axis, does this",
         search::FAR_SPAN_MAX,
         search::FAR_VISITS_MAX
     )]
     TooFar { index: usize, blocks: f64 },
+}
+
+impl TessError {
+    /// The sphere (its index in the input, from 0) that the error is about, if any.
+    pub fn sphere(&self) -> Option<usize> {
+        match *self {
+            TessError::NonFinitePosition { index }
+            | TessError::BadRadius { index, .. }
+            | TessError::OutsideBox { index, .. }
+            | TessError::TooFar { index, .. } => Some(index),
+            _ => None,
+        }
+    }
 }
 
 fn validate(input: &TessInput) -> Result<(), TessError> {
@@ -391,8 +404,8 @@ pub fn tessellate(input: &TessInput, filters: &Filters) -> Result<Tessellation, 
 }
 
 /// Full geometry of the cell of sphere `i` (builds the search grid, O(N)).
-/// `None` when the cell is empty, `i` is out of range or the input is invalid
-/// (use [`Tessellator::new`] to get the error).
+/// `None` when the cell is empty or refused as [`TessError::TooFar`], `i` is out of range or
+/// the input is invalid (use [`Tessellator::new`] to get the error).
 pub fn compute_cell(input: &TessInput, i: usize) -> Option<Cell> {
     Tessellator::new(input).ok()?.cell(i)
 }

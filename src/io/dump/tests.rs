@@ -110,35 +110,17 @@ fn error_messages() {
     assert!(r.starts_with("/nonexistent/dump.txt: "), "{r}");
 }
 
-/// What a blown-up run or a broken box writes is refused at its line: values that are not
-/// finite, a negative radius, a sphere wider than a periodic length, a box that is no interval.
+/// A repeated atom id is refused at its repeat, with the line of its first occurrence, in
+/// any order of ids.
 #[test]
-fn refuses_values_no_reader_can_use() {
-    let e = err(&SAMPLE.replace("2.5 0.5 0.5 3 0.2", "nan 0.5 0.5 3 0.2"));
-    assert_eq!(e, "dump.txt:12: coordinate 'nan' is not finite");
-    let e = err(&SAMPLE.replace("-1 -2 -3", "-1 inf -3"));
-    assert_eq!(e, "dump.txt:12: velocity 'inf' is not finite");
-    let e = err(&SAMPLE.replace("1.5 0.5 0.5 2 0.3", "1.5 0.5 0.5 2 -0.3"));
-    assert_eq!(e, "dump.txt:11: radius -0.15 is negative");
-    // the second frame is periodic on y alone, 1 long
-    let e = err(&SAMPLE.replace("9 0.05 0.1", "9 0.55 0.1"));
-    assert_eq!(
-        e,
-        "dump.txt:22: radius 0.55 is more than half the periodic box length 1.0 on y: the sphere would overlap its own image"
-    );
-    assert!(parse_dump("d", SAMPLE.replace("9 0.05 0.1", "9 0.5 0.1").as_bytes()).is_ok());
-    let e = err(&SAMPLE.replace("-1 1e1", "1e1 -1"));
-    assert_eq!(
-        e,
-        "dump.txt:7: box bounds on y: 10.0 … -1.0 is not a finite interval"
-    );
-    let e = err(&SAMPLE.replace("0 20\n", "0 nan\n"));
-    assert_eq!(
-        e,
-        "dump.txt:8: box bounds on z: 0.0 … NaN is not a finite interval"
-    );
-    // points (radius 0) are read
-    assert!(parse_dump("d", SAMPLE.replace("9 0.05 0.1", "9 0 0.1").as_bytes()).is_ok());
+fn refuses_a_repeated_atom_id() {
+    let e = err(&SAMPLE.replace("2.5 0.5 0.5 3 0.2", "2.5 0.5 0.5 1 0.2"));
+    assert_eq!(e, "dump.txt:12: atom id 1 again (first on line 10)");
+    let e = err(&SAMPLE.replace("1.5 0.5 0.5 2 0.3", "1.5 0.5 0.5 3 0.3"));
+    assert_eq!(e, "dump.txt:12: atom id 3 again (first on line 11)");
+    assert_eq!(repeated_id(&[5, 1, 9, 1, 5]), Some((1, 3)));
+    assert_eq!(repeated_id(&[3, 1, 2]), None);
+    assert_eq!(repeated_id(&[]), None);
 }
 
 #[test]
