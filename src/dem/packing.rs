@@ -78,6 +78,21 @@ pub fn random_sequential(
     seed: u64,
     attempts: usize,
 ) -> Result<Vec<DVec3>, PackingError> {
+    random_sequential_around(domain, lo, hi, radii, &[], seed, attempts)
+}
+
+/// [`random_sequential`] clear of `obstacles` (centre, radius) too: spheres already placed,
+/// such as a scene's listed grains. Each try is tested against every obstacle, so they should
+/// be few; without any, the positions are those of [`random_sequential`].
+pub fn random_sequential_around(
+    domain: &Domain,
+    lo: DVec3,
+    hi: DVec3,
+    radii: &[f64],
+    obstacles: &[(DVec3, f64)],
+    seed: u64,
+    attempts: usize,
+) -> Result<Vec<DVec3>, PackingError> {
     let n = radii.len();
     let r_max = radii.iter().cloned().fold(0.0, f64::max);
     let cell = (2.0 * r_max).max(1e-12);
@@ -125,6 +140,12 @@ pub fn random_sequential(
                 .enumerate()
                 .all(|(k, &per)| per || (p[k] - r >= lo[k] - 1e-15 && p[k] + r <= hi[k] + 1e-15))
             {
+                continue;
+            }
+            if obstacles.iter().any(|&(q, rq)| {
+                let reach = r + rq;
+                domain.delta(p, q).length_squared() < reach * reach
+            }) {
                 continue;
             }
             let c = cell_of(p);

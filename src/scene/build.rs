@@ -3,7 +3,7 @@
 //! geometry (box against interaction range, grains inside the walls) are made here.
 
 use super::{Built, Scene, SceneError, ShearStart, Stage, WallKind};
-use crate::dem::packing::{bidisperse_radii, random_sequential, triangular_monolayer};
+use crate::dem::packing::{bidisperse_radii, random_sequential_around, triangular_monolayer};
 use crate::dem::stability::{Limits, TimeStep, choose_time_step};
 use crate::dem::walls::{PlaneWall, Plate, Servo};
 use crate::dem::{Domain, World};
@@ -17,6 +17,10 @@ fn invalid(file: &str, key: &str, reason: String) -> SceneError {
         reason,
     }
 }
+
+/// Most steps a stage may plan (2^50, about 1.1e15: a one-grain run at 1e8 steps/s would take
+/// 130 days).
+const MAX_STAGE_STEPS: f64 = (1u64 << 50) as f64;
 
 /// The radii a scene asks for.
 struct Radii {
@@ -78,6 +82,7 @@ impl Scene {
         let servo_plate = self.add_walls(&mut world, &domain, &radii, &plates);
         check_inside(&world, &domain, &plates, file)?;
         let time_step = self.set_time_step(&mut world, &radii, file)?;
+        self.check_stage_lengths(&time_step, file)?;
         world.prepare();
 
         let out_dir = self
@@ -185,11 +190,26 @@ impl Scene {
                     format!("insertion region is empty: lo {lo} hi {hi}"),
                 ));
             }
-            let positions = random_sequential(domain, lo, hi, &radii.generated, g.seed, g.attempts)
-                .map_err(|err| SceneError::Packing {
-                    file: file.to_string(),
-                    err,
-                })?;
+            // generated grains keep clear of the listed ones
+            let listed: Vec<(DVec3, f64)> = self
+                .grains
+                .list
+                .iter()
+                .map(|g| (DVec3::from_array(g.position), g.radius))
+                .collect();
+            let positions = random_sequential_around(
+                domain,
+                lo,
+                hi,
+                &radii.generated,
+                &listed,
+                g.seed,
+                g.attempts,
+            )
+            .map_err(|err| SceneError::Packing {
+                file: file.to_string(),
+                err,
+            })?;
             use crate::dem::packing::sample_normal;
             use rand::SeedableRng;
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(g.seed ^ 0x7e10c17);
@@ -348,6 +368,52 @@ impl Scene {
             check_interval: self.checks.every.max(1),
         };
         Ok(time_step)
+    }
+
+    /// Refuses a stage that would take more than [`MAX_STAGE_STEPS`] steps: with a drive speed
+    /// of 1e300 m/s the automatic step is ~1e-60 s and compaction could never end. The shear
+    /// stage is bounded with the box height for the gap, which the gap never exceeds.
+    fn check_stage_lengths(&self, time_step: &TimeStep, file: &str) -> Result<(), SceneError> {
+        let dt = time_step.dt;
+        let mut plans: Vec<(&str, f64)> = Vec::new();
+        match &self.shear {
+            Some(s) => {
+                plans.push(("shear.compaction_max_time", s.compaction_max_time / dt));
+                plans.push(("shear.compaction_window", s.compaction_window / dt));
+                let height = self.domain.size[2];
+                let shear = if s.strain == 0.0 {
+                    0.0
+                } else {
+                    s.strain * height / (s.velocity * dt)
+                };
+                plans.push(("shear.velocity", shear));
+            }
+            None => plans.push(("time.duration", self.time.duration.unwrap_or(0.0) / dt)),
+        }
+        let share = dt / time_step.rayleigh_time;
+        for (key, steps) in plans {
+            // `!(a <= b)` on purpose: NaN is refused too
+            #[allow(clippy::neg_cmp_op_on_partial_ord)]
+            if !(steps <= MAX_STAGE_STEPS) {
+                let why = if key == "shear.velocity"
+                    && self.shear.as_ref().is_some_and(|s| s.velocity == 0.0)
+                {
+                    "; a strain above 0 needs a shear velocity above 0"
+                } else if share < 1e-3 {
+                    "; a very fast drive or grain speed makes the automatic step this short"
+                } else {
+                    ""
+                };
+                return Err(invalid(
+                    file,
+                    key,
+                    format!(
+                        "the stage would take {steps:.3e} steps of dt = {dt:.3e} s ({share:.3e} × the Rayleigh time), more than {MAX_STAGE_STEPS:.3e}, and could not end{why}"
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Compaction then shear (or both at once with `shear.start = "with_compaction"`), or one

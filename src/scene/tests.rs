@@ -283,6 +283,14 @@ fn build_refusals_keep_their_messages() {
             }),
         ),
         (
+            "x.toml: `shear.compaction_max_time`: the stage would take inf steps of dt = 0.000e0 s (0.000e0 × the Rayleigh time), more than 1.126e15, and could not end; a very fast drive or grain speed makes the automatic step this short",
+            Box::new(|s| s.shear.as_mut().unwrap().velocity = 1e300),
+        ),
+        (
+            "x.toml: `shear.velocity`: the stage would take inf steps of dt = 1.139e-5 s (1.946e-1 × the Rayleigh time), more than 1.126e15, and could not end; a strain above 0 needs a shear velocity above 0",
+            Box::new(|s| s.shear.as_mut().unwrap().velocity = 0.0),
+        ),
+        (
             "x.toml: `time.dt`: time step 1e0 s is 17087.33 × the Rayleigh time 5.852288323842071e-5 s of the smallest grain; the stable limit is 5.06965141970917e-5 s (min of 1 × T_R and a quarter of the Hertz contact time 2.027860567883668e-4 s) — use dt ≤ 5.06965141970917e-5 s or omit dt for the automatic step",
             Box::new(|s| s.time.dt = Some(1.0)),
         ),
@@ -323,4 +331,34 @@ fn shear_start_with_compaction_builds_one_stage_and_an_unknown_start_is_refused(
     let bad = DEFAULT_SCENE.replace("strain = 2.0", "strain = 2.0\nstart = \"later\"");
     let err = Scene::parse(&bad, "x.toml").unwrap_err().to_string();
     assert!(err.starts_with("x.toml:") && err.contains("later"), "{err}");
+}
+
+/// Generated grains keep clear of a listed grain: none of them overlaps it at the start (the
+/// run had stopped at step 10 with a 35 % overlap).
+#[test]
+fn generated_grains_keep_clear_of_listed_ones() {
+    let mut s = Scene::parse(DEFAULT_SCENE, "x.toml").unwrap();
+    s.grains.list.push(GrainSpec {
+        position: [0.04, 0.04, 0.05],
+        radius: 0.0035,
+        velocity: [0.0; 3],
+        omega: [0.0; 3],
+    });
+    let built = s.build("x.toml").unwrap();
+    let w = &built.world;
+    // the world keeps its grains in its own order: find the listed one by its centre
+    let listed = (0..w.n_free)
+        .filter(|&k| w.pos[k].to_array() == [0.04, 0.04, 0.05])
+        .collect::<Vec<_>>();
+    assert_eq!(listed.len(), 1);
+    let (p, r) = (w.pos[listed[0]], w.radius[listed[0]]);
+    assert_eq!(r, 0.0035);
+    let mut closest = f64::INFINITY;
+    for k in (0..w.n_free).filter(|&k| k != listed[0]) {
+        let gap = w.domain.delta(p, w.pos[k]).length() - r - w.radius[k];
+        closest = closest.min(gap);
+    }
+    assert!(closest >= 0.0, "closest gap {closest}");
+    // the packing is full: the listed grain sits among the others
+    assert!(closest < 0.01, "closest gap {closest}");
 }
