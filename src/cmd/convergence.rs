@@ -2,7 +2,7 @@
 //! ([`crate::dem::validation`]).
 
 use crate::dem::validation::convergence_table;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use std::path::Path;
 
 /// `fivefold convergence`: prints the table and writes `convergence.csv` into `out`.
@@ -59,7 +59,9 @@ pub fn run(out: &Path) -> Result<()> {
         );
     }
     let full = csv.text().to_string() + &text;
-    crate::io::atomic_write(&out.join("convergence.csv"), full.as_bytes())?;
+    let path = out.join("convergence.csv");
+    crate::io::atomic_write(&path, full.as_bytes())
+        .with_context(|| format!("{}: cannot write", path.display()))?;
     println!("wrote {}", out.join("convergence.csv").display());
     Ok(())
 }

@@ -52,7 +52,8 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
         .as_ref()
         .map(|d| anchors::read_steady(&d.join("steady_state.csv")))
         .transpose()?;
-    std::fs::create_dir_all(&a.out)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create", a.out.display()))?;
     super::progress::install_interrupt_handler();
     let opts = AnalysisOptions::default();
     let mut packings: Vec<StaticPacking> = Vec::new();

@@ -145,8 +145,11 @@ pub fn run(a: RunArgs) -> Result<()> {
         // The checkpoint and timeseries.csv hold the last good state; the state at the failure
         // goes beside them for diagnosis.
         let crash = dir.join("crash.dump.txt");
-        let _ = crate::io::atomic_write(&crash, crate::io::dump_text(&state.snapshot()).as_bytes());
-        bail!("{e}\n(the state at the failure is in {})", crash.display());
+        match crate::io::atomic_write(&crash, crate::io::dump_text(&state.snapshot()).as_bytes()) {
+            Ok(()) => bail!("{e}\n(the state at the failure is in {})", crash.display()),
+            // the failure may be the output folder itself: no line about a file not written
+            Err(_) => bail!("{e}"),
+        }
     }
     if plan.vtk_every > 0 {
         eprintln!(

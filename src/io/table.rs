@@ -12,7 +12,8 @@ use std::path::Path;
 /// A table that cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
-    #[error("{file}: {source}")]
+    // the reason follows as the error's source, so it is not repeated here
+    #[error("{file}: cannot read")]
     Io {
         file: String,
         source: std::io::Error,

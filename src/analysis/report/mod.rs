@@ -110,7 +110,8 @@ fn analyze_with(
     opts: &AnalysisOptions,
 ) -> anyhow::Result<Report> {
     anyhow::ensure!(!snapshots.is_empty(), "no snapshots to analyse");
-    std::fs::create_dir_all(out)?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("{}: cannot create: {e}", out.display()))?;
     let (strains, strain_source) = snapshot_strains(snapshots, series);
     let per = PerSnapshot::compute(snapshots, &strains, opts)?;
     let steady = steady::choose(&strains, series, opts.steady_block);
