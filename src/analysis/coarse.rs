@@ -195,6 +195,15 @@ impl CellList {
     }
 }
 
+/// How many periodic images of the box a coarse-graining of width `sigma` sums over, all
+/// periodic axes together: the product of 2⌈3σ / L⌉ + 1 over them. Its cost grows with this.
+pub fn images(geom: &Geometry, sigma: f64) -> f64 {
+    (0..3)
+        .filter(|&k| geom.periodic[k])
+        .map(|k| 2.0 * (CUTOFF * sigma / geom.len[k]).ceil() + 1.0)
+        .product()
+}
+
 /// Cell index in 0..n and the number of periodic lengths it was shifted by.
 fn wrap_cell(c: i64, n: usize) -> (usize, i64) {
     let n = n as i64;

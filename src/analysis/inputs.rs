@@ -88,10 +88,37 @@ fn add_dump_frames(
     };
     let (material, source) = dump_material(dir)?;
     for f in frames {
-        all.snapshots
-            .push(super::snapshot_from_dump(f, &material, &roles));
+        let s = super::snapshot_from_dump(f, &material, &roles);
+        check_images(input, &s)?;
+        all.snapshots.push(s);
     }
     all.roles.push((input.to_path_buf(), roles, source));
+    Ok(())
+}
+
+/// Most periodic images the widest coarse-graining of the claims may sum over. A LAMMPS 2D
+/// dump whose periodic z is one grain thick needs about 300, one a hundredth of a grain thick
+/// about 30,000.
+const MAX_IMAGES: f64 = 1e5;
+
+/// Refuses a frame whose grains are so large against a periodic length that the claims'
+/// coarse-graining would sum over more than [`MAX_IMAGES`] images (a radius of 1e300 m in a
+/// 0.2 m box would need ~1e602, and the analysis would never end).
+fn check_images(input: &Path, s: &Snapshot) -> anyhow::Result<()> {
+    let grains = &s.radius[..s.n_free];
+    if grains.is_empty() {
+        return Ok(());
+    }
+    let d_mean = 2.0 * grains.iter().sum::<f64>() / grains.len() as f64;
+    let w = super::regions::WIDTHS.iter().copied().fold(0.0, f64::max);
+    let sigma = w * d_mean;
+    let images = super::coarse::images(&super::coarse::Geometry::of_domain(&s.domain), sigma);
+    anyhow::ensure!(
+        images <= MAX_IMAGES,
+        "{}: timestep {}: the widest coarse-graining ({w} mean diameters, {sigma:.3e} m) would sum over {images:.3e} periodic images of the box, more than {MAX_IMAGES:.0e}: the grains are far larger than a periodic length",
+        input.display(),
+        s.step
+    );
     Ok(())
 }
 
@@ -149,4 +176,40 @@ fn read_run_folder(input: &Path, walls: Option<&[u32]>, all: &mut Inputs) -> any
         all.energy.extend(read_energy(&energy)?);
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Grains far larger than a periodic length are refused before any analysis, naming the
+    /// file and the timestep; a dump periodic in z and one grain thick (LAMMPS 2D) is read.
+    #[test]
+    fn grains_far_larger_than_a_periodic_length_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let dump = |r: f64, z_len: f64| {
+            format!(
+                "ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 {z_len}\n\
+                 ITEM: ATOMS id type x y z radius\n1 1 0.25 0.5 0 {r}\n2 1 0.75 0.5 0 {r}\n"
+            )
+        };
+        let huge = dir.path().join("huge.txt");
+        std::fs::write(&huge, dump(1e300, 1.0)).unwrap();
+        let e = load_inputs(&[huge], None).unwrap_err().to_string();
+        assert!(
+            e.contains("huge.txt: timestep 7: the widest coarse-graining (5 mean diameters")
+                && e.contains("periodic images of the box, more than 1e5"),
+            "{e}"
+        );
+        let thin = dir.path().join("thin.txt");
+        std::fs::write(&thin, dump(0.05, 0.1)).unwrap();
+        assert_eq!(load_inputs(&[thin], None).unwrap().snapshots.len(), 1);
+        // (2⌈3σ/L⌉ + 1) a periodic axis: 5 × 5 × 31 for σ = 0.5 over 1 × 1 × 0.1
+        let g = super::super::coarse::Geometry {
+            lo: glam::DVec3::ZERO,
+            len: glam::DVec3::new(1.0, 1.0, 0.1),
+            periodic: [true, true, true],
+        };
+        assert_eq!(super::super::coarse::images(&g, 0.5), 775.0);
+    }
 }
