@@ -112,6 +112,10 @@ fn check_images(input: &Path, s: &Snapshot) -> anyhow::Result<()> {
     let d_mean = 2.0 * grains.iter().sum::<f64>() / grains.len() as f64;
     let w = super::regions::WIDTHS.iter().copied().fold(0.0, f64::max);
     let sigma = w * d_mean;
+    if !sigma.is_finite() {
+        // a radius that is not finite: the analysis gives NaN for it, as before this check
+        return Ok(());
+    }
     let images = super::coarse::images(&super::coarse::Geometry::of_domain(&s.domain), sigma);
     anyhow::ensure!(
         images <= MAX_IMAGES,

@@ -63,19 +63,38 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
     if frames.is_empty() {
         bail!("{}: no frames", a.dump.display());
     }
-    // one cells.<timestep>.csv a frame: a repeated timestep would overwrite its cells
+    // One cells.<timestep>.csv a frame. A restart with `dump_modify append yes` writes its
+    // first frame again: an identical repeat is tessellated once, a different one refused.
     let mut seen = std::collections::BTreeMap::new();
+    let mut repeats = Vec::new();
     for (k, f) in frames.iter().enumerate() {
-        if let Some(first) = seen.insert(f.timestep, k) {
-            bail!(
-                "{}: timestep {} stands in frames {} and {} (counting from 1), and each frame writes cells.<timestep>.csv",
-                a.dump.display(),
+        if let Some(&first) = seen.get(&f.timestep) {
+            if frames[first] != *f {
+                bail!(
+                    "{}: timestep {} stands in frames {} and {} (counting from 1) with different atoms, and each frame writes cells.<timestep>.csv; remove one of them",
+                    a.dump.display(),
+                    f.timestep,
+                    first + 1,
+                    k + 1
+                );
+            }
+            println!(
+                "timestep {}: frame {} repeats frame {} exactly (a restart's appended dump?): tessellated once",
                 f.timestep,
-                first + 1,
-                k + 1
+                k + 1,
+                first + 1
             );
+            repeats.push(k);
+        } else {
+            seen.insert(f.timestep, k);
         }
     }
+    let frames: Vec<DumpFrame> = frames
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| !repeats.contains(k))
+        .map(|(_, f)| f)
+        .collect();
     let roles = decide_roles(&frames, a.walls.as_ref().map(|w| w.0.as_slice()))
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.dump.display()))?;
     println!("{roles}");

@@ -12,12 +12,9 @@ use std::path::Path;
 /// A table that cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum TableError {
-    // the reason follows as the error's source, so it is not repeated here
-    #[error("{file}: cannot read")]
-    Io {
-        file: String,
-        source: std::io::Error,
-    },
+    // the reason is part of the message and not a `source`, so a chain prints it once
+    #[error("{file}: cannot read: {err}")]
+    Io { file: String, err: std::io::Error },
     #[error("{file}:{line}: {reason}")]
     Row {
         file: String,
@@ -56,9 +53,9 @@ pub fn to_csv<T: Serialize + Deserialize<'static>>(rows: &[T]) -> Result<Csv, Va
 /// and missing ones take what `T` gives them by default (`#[serde(default)]`).
 pub fn read_csv<T: DeserializeOwned>(path: &Path) -> Result<Vec<T>, TableError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| TableError::Io {
+    let text = std::fs::read_to_string(path).map_err(|err| TableError::Io {
         file: file.clone(),
-        source,
+        err,
     })?;
     parse_csv(&text, &file)
 }

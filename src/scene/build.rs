@@ -378,13 +378,16 @@ impl Scene {
         let mut plans: Vec<(&str, f64)> = Vec::new();
         match &self.shear {
             Some(s) => {
-                plans.push(("shear.compaction_max_time", s.compaction_max_time / dt));
+                // `compaction_max_time` only caps a compaction that ends at its pressure, so
+                // it may be as large as one likes; the window must pass for it to end
                 plans.push(("shear.compaction_window", s.compaction_window / dt));
-                let height = self.domain.size[2];
-                let shear = if s.strain == 0.0 {
+                // a sequential shear stage at velocity 0 ends at once; sheared during
+                // compaction, it would wait for a strain that never comes
+                let still = s.velocity == 0.0 && s.start != ShearStart::WithCompaction;
+                let shear = if s.strain == 0.0 || still {
                     0.0
                 } else {
-                    s.strain * height / (s.velocity * dt)
+                    s.strain * self.domain.size[2] / (s.velocity * dt)
                 };
                 plans.push(("shear.velocity", shear));
             }

@@ -283,12 +283,25 @@ fn build_refusals_keep_their_messages() {
             }),
         ),
         (
-            "x.toml: `shear.compaction_max_time`: the stage would take inf steps of dt = 0.000e0 s (0.000e0 × the Rayleigh time), more than 1.126e15, and could not end; a very fast drive or grain speed makes the automatic step this short",
+            "x.toml: `shear.compaction_window`: the stage would take inf steps of dt = 0.000e0 s (0.000e0 × the Rayleigh time), more than 1.126e15, and could not end; a very fast drive or grain speed makes the automatic step this short",
             Box::new(|s| s.shear.as_mut().unwrap().velocity = 1e300),
         ),
         (
             "x.toml: `shear.velocity`: the stage would take inf steps of dt = 1.139e-5 s (1.946e-1 × the Rayleigh time), more than 1.126e15, and could not end; a strain above 0 needs a shear velocity above 0",
-            Box::new(|s| s.shear.as_mut().unwrap().velocity = 0.0),
+            Box::new(|s| {
+                let shear = s.shear.as_mut().unwrap();
+                shear.velocity = 0.0;
+                shear.start = ShearStart::WithCompaction;
+            }),
+        ),
+        // sequentially, a shear at velocity 0 ends at once, and a large compaction cap only caps
+        (
+            "built",
+            Box::new(|s| {
+                let shear = s.shear.as_mut().unwrap();
+                shear.velocity = 0.0;
+                shear.compaction_max_time = 1e12;
+            }),
         ),
         (
             "x.toml: `time.dt`: time step 1e0 s is 17087.33 × the Rayleigh time 5.852288323842071e-5 s of the smallest grain; the stable limit is 5.06965141970917e-5 s (min of 1 × T_R and a quarter of the Hertz contact time 2.027860567883668e-4 s) — use dt ≤ 5.06965141970917e-5 s or omit dt for the automatic step",

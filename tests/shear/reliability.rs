@@ -302,15 +302,17 @@ fn a_fault_during_a_run_leaves_the_last_good_state_as_checkpoint() {
     assert!(good.world.vel.iter().all(|v| v.is_finite()));
 }
 
-/// A dump that holds one timestep twice is refused before any cells are written: each frame
-/// writes `cells.<timestep>.csv`, so the second would overwrite the first.
+/// A dump that holds one timestep twice with different atoms is refused before any cells are
+/// written: each frame writes `cells.<timestep>.csv`, so the second would overwrite the first.
+/// An exact repeat (a restart's appended dump) is tessellated once.
 #[test]
 fn tessellate_refuses_a_repeated_timestep_before_writing() {
     let dir = tempfile::tempdir().unwrap();
     let frame = "ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n0 1\n\
                  ITEM: ATOMS id type x y z radius\n1 1 0.2 0.5 0.5 0.1\n2 1 0.7 0.5 0.5 0.1\n";
     let dump = dir.path().join("twice.txt");
-    std::fs::write(&dump, format!("{frame}{frame}")).unwrap();
+    let moved = frame.replace("0.7 0.5 0.5", "0.6 0.5 0.5");
+    std::fs::write(&dump, format!("{frame}{moved}")).unwrap();
     let out = dir.path().join("tess");
     let args = |dump: std::path::PathBuf| fivefold::cmd::tessellate::TessellateArgs {
         dump,
@@ -324,13 +326,15 @@ fn tessellate_refuses_a_repeated_timestep_before_writing() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.ends_with("twice.txt: timestep 5 stands in frames 1 and 2 (counting from 1), and each frame writes cells.<timestep>.csv"),
+        e.ends_with("twice.txt: timestep 5 stands in frames 1 and 2 (counting from 1) with different atoms, and each frame writes cells.<timestep>.csv; remove one of them"),
         "{e}"
     );
     assert!(!out.join("cells.5.csv").exists());
-    // the frame once is tessellated
-    let once = dir.path().join("once.txt");
-    std::fs::write(&once, frame).unwrap();
-    fivefold::cmd::tessellate::run(&args(once)).unwrap();
+    // the frame twice, the same both times, is tessellated once: one row in the summary
+    let again = dir.path().join("again.txt");
+    std::fs::write(&again, format!("{frame}{frame}")).unwrap();
+    fivefold::cmd::tessellate::run(&args(again)).unwrap();
     assert!(out.join("cells.5.csv").exists());
+    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert_eq!(summary.lines().count(), 2, "{summary}");
 }
