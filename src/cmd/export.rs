@@ -53,7 +53,13 @@ pub fn load_state(input: &str) -> Result<crate::run::RunState> {
         return Ok(crate::run::start(&scene, DEFAULT_SCENE_FILE, DEFAULT_SCENE)?.0);
     }
     if path.is_dir() {
-        let r = crate::run::resume_dir(path)?;
+        let r = crate::run::resume_dir(path).map_err(|e| match e {
+            // the resume's advice (run without --resume) does not fit an export
+            crate::run::ResumeError::Nothing { dir } => anyhow::anyhow!(
+                "nothing to export in {dir}: it holds no checkpoint.bin; give a scene file, a checkpoint, or a run folder that has written one"
+            ),
+            e => e.into(),
+        })?;
         if let Some(why) = &r.refused {
             eprintln!("{why}; exporting {} instead", r.file.display());
         }
@@ -64,6 +70,39 @@ pub fn load_state(input: &str) -> Result<crate::run::RunState> {
     }
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read", path.display()))?;
+    // a dump holds positions but no scene (material, plates, driving): say so, not a TOML error
+    if text.trim_start().starts_with("ITEM:") {
+        anyhow::bail!(
+            "{}: a LAMMPS dump, which holds no scene (material, plates, driving) to export; give a scene file, a checkpoint or a run folder",
+            path.display()
+        );
+    }
     let scene = Scene::parse(&text, input)?;
     Ok(crate::run::start(&scene, input, &text)?.0)
+}
+
+#[cfg(test)]
+mod tests {
+    /// A dump given to `export` is named as a dump, not met with a TOML error.
+    #[test]
+    fn a_dump_is_refused_as_a_dump() {
+        let dir = tempfile::tempdir().unwrap();
+        let dump = dir.path().join("dump.5.txt");
+        std::fs::write(&dump, "ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n0\n").unwrap();
+        let e = super::load_state(dump.to_str().unwrap())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.ends_with("dump.5.txt: a LAMMPS dump, which holds no scene (material, plates, driving) to export; give a scene file, a checkpoint or a run folder"),
+            "{e}"
+        );
+        // a folder without a checkpoint gets advice for an export, not for a resume
+        let e = super::load_state(dir.path().to_str().unwrap())
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.starts_with("nothing to export in "), "{e}");
+        assert!(!e.contains("--resume"), "{e}");
+    }
 }
