@@ -235,6 +235,31 @@ impl Scene {
     /// Listed grains against each other (generated ones are overlap-free by construction).
     fn check_listed_overlaps(&self, domain: &Domain, file: &str) -> Result<(), SceneError> {
         let list = &self.grains.list;
+        // flat walls stand at the box planes of the bounded axes: the same half-radius rule
+        let flat = self
+            .walls
+            .as_ref()
+            .is_some_and(|w| w.kind == WallKind::Flat);
+        for (k, g) in list.iter().enumerate().filter(|_| flat) {
+            for a in (0..3).filter(|&a| !domain.periodic[a]) {
+                for (plane, gap) in [
+                    (domain.lo[a], g.position[a] - domain.lo[a]),
+                    (domain.hi[a], domain.hi[a] - g.position[a]),
+                ] {
+                    if g.radius - gap > 0.5 * g.radius {
+                        return Err(invalid(
+                            file,
+                            &format!("grains.list[{k}]"),
+                            format!(
+                                "overlaps the flat wall at {} = {plane} m by more than half its radius (centre {gap:e} m from it, radius {} m)",
+                                ["x", "y", "z"][a],
+                                g.radius
+                            ),
+                        ));
+                    }
+                }
+            }
+        }
         for k in 0..list.len() {
             for l in k + 1..list.len() {
                 let (a, b) = (&list[k], &list[l]);

@@ -271,6 +271,15 @@ fn build_refusals_keep_their_messages() {
             }),
         ),
         (
+            "x.toml: `grains.list[0]`: overlaps the flat wall at z = 0 m by more than half its radius (centre 1e-3 m from it, radius 0.003 m)",
+            Box::new(move |s| {
+                s.shear = None;
+                s.time.duration = Some(1.0);
+                s.walls.as_mut().unwrap().kind = WallKind::Flat;
+                s.grains.list = vec![listed([0.05, 0.05, 0.001])];
+            }),
+        ),
+        (
             "x.toml: `grains`: grain 0 at [0.05, 0.05, 0.269] lies outside the box (or beyond a wall) along z",
             Box::new(move |s| s.grains.list = vec![listed([0.05, 0.05, 0.269])]),
         ),
