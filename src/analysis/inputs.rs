@@ -45,6 +45,18 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
         !inputs.is_empty(),
         "no inputs: give dump files or run folders"
     );
+    // the same file or folder twice would count each of its snapshots twice
+    let mut seen = std::collections::BTreeMap::new();
+    for input in inputs {
+        let key = std::fs::canonicalize(input).unwrap_or_else(|_| input.clone());
+        if let Some(first) = seen.insert(key, input) {
+            anyhow::bail!(
+                "{} is given twice (also as {}): its snapshots would count twice",
+                input.display(),
+                first.display()
+            );
+        }
+    }
     let mut all = Inputs::default();
     for input in inputs {
         if input.is_dir() {
@@ -215,5 +227,24 @@ mod tests {
             periodic: [true, true, true],
         };
         assert_eq!(super::super::coarse::images(&g, 0.5), 775.0);
+    }
+
+    /// One input given twice, even under another spelling of its path, is refused.
+    #[test]
+    fn an_input_given_twice_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().join("d.txt");
+        std::fs::write(
+            &d,
+            "ITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n\
+             ITEM: ATOMS id type x y z radius\n1 1 0.5 0.5 0.5 0.1\n",
+        )
+        .unwrap();
+        let other = dir.path().join(".").join("d.txt");
+        let e = load_inputs(&[d.clone(), other], None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("d.txt is given twice (also as "), "{e}");
+        assert_eq!(load_inputs(&[d], None).unwrap().snapshots.len(), 1);
     }
 }
