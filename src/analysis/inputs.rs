@@ -117,11 +117,8 @@ const MAX_IMAGES: f64 = 1e5;
 /// coarse-graining would sum over more than [`MAX_IMAGES`] images (a radius of 1e300 m in a
 /// 0.2 m box would need ~1e602, and the analysis would never end).
 fn check_images(input: &Path, s: &Snapshot) -> anyhow::Result<()> {
-    let grains = &s.radius[..s.n_free];
-    if grains.is_empty() {
-        return Ok(());
-    }
-    let d_mean = 2.0 * grains.iter().sum::<f64>() / grains.len() as f64;
+    // the analysis's own length unit (0 without grains: nothing to coarse-grain)
+    let d_mean = super::grain::Slab::of(s).d_mean;
     let w = super::regions::WIDTHS.iter().copied().fold(0.0, f64::max);
     let sigma = w * d_mean;
     if !sigma.is_finite() {

@@ -62,6 +62,6 @@ pub fn run(out: &Path) -> Result<()> {
     let path = out.join("convergence.csv");
     crate::io::atomic_write(&path, full.as_bytes())
         .with_context(|| format!("{}: cannot write", path.display()))?;
-    println!("wrote {}", out.join("convergence.csv").display());
+    println!("wrote {}", path.display());
     Ok(())
 }

@@ -65,36 +65,32 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
     }
     // One cells.<timestep>.csv a frame. A restart with `dump_modify append yes` writes its
     // first frame again: an identical repeat is tessellated once, a different one refused.
+    // timestep → (its place among the kept frames, its frame number in the file)
     let mut seen = std::collections::BTreeMap::new();
-    let mut repeats = Vec::new();
-    for (k, f) in frames.iter().enumerate() {
-        if let Some(&first) = seen.get(&f.timestep) {
-            if frames[first] != *f {
-                bail!(
-                    "{}: timestep {} stands in frames {} and {} (counting from 1) with different atoms, and each frame writes cells.<timestep>.csv; remove one of them",
-                    a.dump.display(),
-                    f.timestep,
-                    first + 1,
-                    k + 1
-                );
-            }
-            println!(
-                "timestep {}: frame {} repeats frame {} exactly (a restart's appended dump?): tessellated once",
+    let mut kept: Vec<DumpFrame> = Vec::with_capacity(frames.len());
+    for (k, f) in frames.into_iter().enumerate() {
+        let Some(&(at, first)) = seen.get(&f.timestep) else {
+            seen.insert(f.timestep, (kept.len(), k));
+            kept.push(f);
+            continue;
+        };
+        if kept[at] != f {
+            bail!(
+                "{}: timestep {} stands in frames {} and {} (counting from 1) with different atoms, and each frame writes cells.<timestep>.csv; remove one of them",
+                a.dump.display(),
                 f.timestep,
-                k + 1,
-                first + 1
+                first + 1,
+                k + 1
             );
-            repeats.push(k);
-        } else {
-            seen.insert(f.timestep, k);
         }
+        println!(
+            "timestep {}: frame {} repeats frame {} exactly (a restart's appended dump?): tessellated once",
+            f.timestep,
+            k + 1,
+            first + 1
+        );
     }
-    let frames: Vec<DumpFrame> = frames
-        .into_iter()
-        .enumerate()
-        .filter(|(k, _)| !repeats.contains(k))
-        .map(|(_, f)| f)
-        .collect();
+    let frames = kept;
     let roles = decide_roles(&frames, a.walls.as_ref().map(|w| w.0.as_slice()))
         .map_err(|e| anyhow::anyhow!("{}: {e}", a.dump.display()))?;
     println!("{roles}");

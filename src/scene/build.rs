@@ -240,8 +240,8 @@ impl Scene {
             .walls
             .as_ref()
             .is_some_and(|w| w.kind == WallKind::Flat);
-        for (k, g) in list.iter().enumerate().filter(|_| flat) {
-            for a in (0..3).filter(|&a| !domain.periodic[a]) {
+        for (k, g) in list.iter().enumerate() {
+            for a in (0..3).filter(|&a| flat && !domain.periodic[a]) {
                 for (plane, gap) in [
                     (domain.lo[a], g.position[a] - domain.lo[a]),
                     (domain.hi[a], domain.hi[a] - g.position[a]),

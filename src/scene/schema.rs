@@ -120,12 +120,10 @@ impl GenerateSpec {
 
     /// The grains' total volume, m³ (number-weighted mixture of small and large spheres).
     pub fn solid_volume(&self) -> f64 {
+        use crate::dem::material::sphere_volume;
         let rs = self.small_radius();
         let f = self.small_fraction;
-        let mean = 4.0 / 3.0
-            * std::f64::consts::PI
-            * rs.powi(3)
-            * (f + (1.0 - f) * self.size_ratio.powi(3));
+        let mean = f * sphere_volume(rs) + (1.0 - f) * sphere_volume(rs * self.size_ratio);
         self.count as f64 * mean
     }
 }
