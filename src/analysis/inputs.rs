@@ -24,6 +24,8 @@ pub struct Inputs {
     pub energy: Vec<EnergyRow>,
     /// (input, roles, material source) per dump input.
     pub roles: Vec<(PathBuf, TypeRoles, String)>,
+    /// What was assumed or dropped while reading, for the command to state.
+    pub notes: Vec<String>,
 }
 
 impl Inputs {
@@ -58,16 +60,95 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
         }
     }
     let mut all = Inputs::default();
-    for input in inputs {
+    // origin[k]: the input that snapshot k came from
+    let mut origin = Vec::new();
+    for (i, input) in inputs.iter().enumerate() {
         if input.is_dir() {
             read_run_folder(input, walls, &mut all)?;
         } else {
             let frames = crate::io::dump::read_dump(input)?;
             add_dump_frames(input, &frames, walls, &mut all)?;
         }
+        origin.resize(all.snapshots.len(), i);
     }
-    all.snapshots.sort_by_key(|s| s.step);
+    check_one_run(inputs, &all.snapshots, &origin)?;
+    let mut pairs: Vec<(Snapshot, usize)> = std::mem::take(&mut all.snapshots)
+        .into_iter()
+        .zip(origin)
+        .collect();
+    // stable: snapshots of one step stay in input order
+    pairs.sort_by_key(|(s, _)| s.step);
+    let mut kept: Vec<(Snapshot, usize)> = Vec::with_capacity(pairs.len());
+    for (s, i) in pairs {
+        if let Some((first, j)) = kept.last().filter(|(p, _)| p.step == s.step) {
+            let (a, b) = (&inputs[*j], &inputs[i]);
+            let both = if a == b {
+                a.display().to_string()
+            } else {
+                format!("{} and {}", a.display(), b.display())
+            };
+            anyhow::ensure!(
+                same_state(first, &s),
+                "step {} is given twice with different spheres ({both}): snapshots of different runs, or a restart that wrote the step again; remove one",
+                s.step
+            );
+            all.notes.push(format!(
+                "step {} is given twice with the same spheres ({both}); it is analysed once",
+                s.step
+            ));
+            continue;
+        }
+        kept.push((s, i));
+    }
+    all.snapshots = kept.into_iter().map(|(s, _)| s).collect();
     Ok(all)
+}
+
+/// Whether two snapshots of one step hold the same spheres in the same state (a restart's
+/// exact repeat of a frame).
+fn same_state(a: &Snapshot, b: &Snapshot) -> bool {
+    a.ids == b.ids && a.pos == b.pos && a.radius == b.radius && a.vel == b.vel && a.omega == b.omega
+}
+
+/// Refuses inputs that cannot be one run: a different number of grains, periodic lengths or
+/// material than the first input's. Within one input these may change (grains poured in).
+fn check_one_run(inputs: &[PathBuf], snaps: &[Snapshot], origin: &[usize]) -> anyhow::Result<()> {
+    let mut firsts = origin
+        .iter()
+        .enumerate()
+        .filter(|&(k, &i)| k == 0 || origin[k - 1] != i)
+        .map(|(k, &i)| (&inputs[i], &snaps[k]));
+    let Some((a, s)) = firsts.next() else {
+        return Ok(());
+    };
+    for (b, t) in firsts {
+        let differ = |what: String| {
+            anyhow::anyhow!(
+                "{} and {} cannot be one run: {what}; analyse them one at a time",
+                a.display(),
+                b.display()
+            )
+        };
+        if s.n_free != t.n_free {
+            return Err(differ(format!("{} grains against {}", s.n_free, t.n_free)));
+        }
+        for (axis, name) in ["x", "y", "z"].iter().enumerate() {
+            let (la, lb) = (s.domain.length()[axis], t.domain.length()[axis]);
+            let periodic = s.domain.periodic[axis] || t.domain.periodic[axis];
+            if periodic && la != lb {
+                return Err(differ(format!(
+                    "a periodic length in {name} of {la} m against {lb} m"
+                )));
+            }
+        }
+        if s.material != t.material {
+            return Err(differ(format!(
+                "the material differs ({:?} against {:?})",
+                s.material, t.material
+            )));
+        }
+    }
+    Ok(())
 }
 
 /// The material of dumps in `dir`: its `scene.toml` (written by an export) or the seed's.
@@ -172,8 +253,8 @@ fn read_run_folder(input: &Path, walls: Option<&[u32]>, all: &mut Inputs) -> any
         for d in &dumps {
             frames.extend(crate::io::dump::read_dump(d)?);
         }
+        // a step in two dumps is kept once or refused by `load_inputs`
         frames.sort_by_key(|f| f.timestep);
-        frames.dedup_by_key(|f| f.timestep);
         add_dump_frames(input, &frames, walls, all)?;
     }
     for f in files {
@@ -243,5 +324,59 @@ mod tests {
             .to_string();
         assert!(e.contains("d.txt is given twice (also as "), "{e}");
         assert_eq!(load_inputs(&[d], None).unwrap().snapshots.len(), 1);
+    }
+
+    fn frame(step: u64, x: f64, grains: usize) -> String {
+        let mut t = format!(
+            "ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{grains}\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n\
+             ITEM: ATOMS id type x y z radius\n"
+        );
+        for k in 0..grains {
+            t += &format!("{} 1 {x} {} 0.5 0.05\n", k + 1, 0.1 + 0.2 * k as f64);
+        }
+        t
+    }
+
+    /// A step given twice is analysed once when both hold the same spheres (a restart's
+    /// repeat), and refused when they differ; inputs of different grain counts are refused.
+    #[test]
+    fn snapshots_of_different_runs_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: String| {
+            let p = dir.path().join(name);
+            std::fs::write(&p, text).unwrap();
+            p
+        };
+        let a = write("a.txt", frame(10, 0.5, 2) + &frame(20, 0.5, 2));
+        let again = write("again.txt", frame(20, 0.5, 2) + &frame(30, 0.5, 2));
+        let all = load_inputs(&[a.clone(), again.clone()], None).unwrap();
+        let steps: Vec<u64> = all.snapshots.iter().map(|s| s.step).collect();
+        assert_eq!(steps, [10, 20, 30]);
+        assert_eq!(all.notes.len(), 1, "{:?}", all.notes);
+        assert!(all.notes[0].starts_with("step 20 is given twice with the same spheres ("));
+        let other = write("other.txt", frame(20, 0.6, 2));
+        let e = load_inputs(&[a.clone(), other], None)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("step 20 is given twice with different spheres (")
+                && e.contains("a.txt and ")
+                && e.contains("other.txt): snapshots of different runs"),
+            "{e}"
+        );
+        let within = write("within.txt", frame(10, 0.5, 2) + &frame(10, 0.7, 2));
+        let e = load_inputs(&[within], None).unwrap_err().to_string();
+        assert!(
+            e.contains("with different spheres (") && e.contains("within.txt)"),
+            "{e}"
+        );
+        let more = write("more.txt", frame(40, 0.5, 3));
+        let e = load_inputs(&[a, more], None).unwrap_err().to_string();
+        assert!(
+            e.contains(
+                "more.txt cannot be one run: 2 grains against 3; analyse them one at a time"
+            ),
+            "{e}"
+        );
     }
 }

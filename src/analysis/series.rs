@@ -160,6 +160,9 @@ impl SnapshotRow {
 pub enum StrainSource {
     /// The run's time series (matched by step, interpolated between rows).
     Series,
+    /// The run's time series where it covers the snapshots; the `beyond` snapshots outside
+    /// its steps carry on from the nearest covered one by the plates' increments.
+    SeriesExtended { beyond: usize },
     /// ∫ (v_top,y − v_bottom,y) / h dt between snapshot times (trapezoid), from 0 at the first.
     PlateVelocity,
     /// Mean y displacement of the top plate's spheres relative to the bottom plate's between
@@ -169,6 +172,25 @@ pub enum StrainSource {
     PlateDisplacement,
     /// No plates: all zero.
     None,
+}
+
+impl std::fmt::Display for StrainSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StrainSource::Series => write!(f, "the run's time series"),
+            StrainSource::SeriesExtended { beyond } => write!(
+                f,
+                "the run's time series; {beyond} snapshots outside its steps carried on by the plates' motion"
+            ),
+            StrainSource::PlateVelocity => {
+                write!(f, "the plates' velocities, from 0 at the first snapshot")
+            }
+            StrainSource::PlateDisplacement => {
+                write!(f, "the plates' displacements, from 0 at the first snapshot")
+            }
+            StrainSource::None => write!(f, "none: no plates, all zero"),
+        }
+    }
 }
 
 fn rate(s: &Snapshot) -> Option<f64> {
@@ -216,46 +238,76 @@ pub fn snapshot_strains(
     snaps: &[Snapshot],
     series: Option<&[SeriesRow]>,
 ) -> (Vec<f64>, StrainSource) {
+    let plates = !snaps.is_empty() && plates_bottom_top(&snaps[0]).is_some();
+    let (inc, plate_source) = plate_increments(snaps);
     if let Some(rows) = series.filter(|r| !r.is_empty()) {
         let mut rows: Vec<&SeriesRow> = rows.iter().collect();
         rows.sort_by_key(|r| r.step);
-        let strains = snaps
-            .iter()
-            .map(|s| {
-                let k = rows.partition_point(|r| r.step < s.step);
-                if k < rows.len() && rows[k].step == s.step {
-                    rows[k].strain
-                } else if k == 0 {
-                    rows[0].strain
-                } else if k >= rows.len() {
-                    rows[rows.len() - 1].strain
-                } else {
-                    let (a, b) = (rows[k - 1], rows[k]);
-                    let w = (s.step - a.step) as f64 / (b.step - a.step) as f64;
-                    a.strain + w * (b.strain - a.strain)
+        let (lo, hi) = (rows[0].step, rows[rows.len() - 1].step);
+        let covered: Vec<bool> = snaps.iter().map(|s| (lo..=hi).contains(&s.step)).collect();
+        let beyond = covered.iter().filter(|&&c| !c).count();
+        if covered.contains(&true) {
+            let mut g: Vec<f64> = snaps
+                .iter()
+                .map(|s| {
+                    let k = rows.partition_point(|r| r.step < s.step);
+                    if k < rows.len() && rows[k].step == s.step {
+                        rows[k].strain
+                    } else if k == 0 || k >= rows.len() {
+                        f64::NAN // outside the series: set below
+                    } else {
+                        let (a, b) = (rows[k - 1], rows[k]);
+                        let w = (s.step - a.step) as f64 / (b.step - a.step) as f64;
+                        a.strain + w * (b.strain - a.strain)
+                    }
+                })
+                .collect();
+            // snapshots are in step order, so the uncovered ones lie before and after
+            let first = covered.iter().position(|&c| c).unwrap_or(0);
+            for k in (0..first).rev() {
+                g[k] = g[k + 1] - inc[k + 1];
+            }
+            for k in first + 1..snaps.len() {
+                if !covered[k] {
+                    g[k] = g[k - 1] + inc[k];
                 }
-            })
-            .collect();
-        return (strains, StrainSource::Series);
+            }
+            let source = if beyond == 0 {
+                StrainSource::Series
+            } else {
+                StrainSource::SeriesExtended { beyond }
+            };
+            return (g, source);
+        }
     }
-    if snaps.is_empty() || plates_bottom_top(&snaps[0]).is_none() {
+    if !plates {
         return (vec![0.0; snaps.len()], StrainSource::None);
     }
-    let timed = snaps.windows(2).all(|w| w[1].time > w[0].time);
     let mut g = vec![0.0; snaps.len()];
     for k in 1..snaps.len() {
+        g[k] = g[k - 1] + inc[k];
+    }
+    (g, plate_source)
+}
+
+/// The plates' strain increment from snapshot k − 1 to k (0 at k = 0), and its kind: the
+/// trapezoid of the shear rates when every snapshot is later than the one before, else the
+/// plates' displacements.
+fn plate_increments(snaps: &[Snapshot]) -> (Vec<f64>, StrainSource) {
+    let timed = snaps.windows(2).all(|w| w[1].time > w[0].time);
+    let mut inc = vec![0.0; snaps.len()];
+    for k in 1..snaps.len() {
         let (a, b) = (&snaps[k - 1], &snaps[k]);
-        let inc = if timed {
+        inc[k] = if timed {
             0.5 * (rate(a).unwrap_or(0.0) + rate(b).unwrap_or(0.0)) * (b.time - a.time)
         } else {
             displacement_increment(a, b).unwrap_or(0.0)
         };
-        g[k] = g[k - 1] + inc;
     }
-    let src = if timed {
+    let source = if timed {
         StrainSource::PlateVelocity
     } else {
         StrainSource::PlateDisplacement
     };
-    (g, src)
+    (inc, source)
 }

@@ -640,3 +640,43 @@ fn analyses_snapshots_of_the_engine() {
     assert_eq!(ids, ["1", "2a", "2b", "3", "4a", "4b"]);
     assert!(is_png(&dir.path().join("profiles.png")));
 }
+
+/// Strains come from the time series where it covers the snapshots and carry on from the
+/// nearest covered snapshot by the plates' motion outside it, where they had taken the
+/// series' first or last strain.
+#[test]
+fn strains_beyond_the_series_carry_on_by_the_plates() {
+    use super::series::{StrainSource, snapshot_strains};
+    use crate::observe::SeriesRow;
+    let rate = 10.0;
+    let snaps: Vec<Snapshot> = (0..4)
+        .map(|k| {
+            let mut s = packing([3, 3, 4], 0.0, true, 1, |p| {
+                DVec3::new(0.0, rate * p.z, 0.0)
+            });
+            s.step = 1000 * k;
+            s.time = 0.01 * k as f64;
+            s
+        })
+        .collect();
+    let row = |step: u64, strain: f64| SeriesRow {
+        step,
+        time: step as f64 * 1e-5,
+        strain,
+        ..SeriesRow::default()
+    };
+    let close = |g: &[f64], want: [f64; 4]| g.iter().zip(want).all(|(a, b)| (a - b).abs() < 1e-12);
+    // the plates shear at 10 /s: 0.1 of strain from one snapshot to the next
+    let (g, src) = snapshot_strains(&snaps, Some(&[row(1000, 5.0), row(2000, 5.1)]));
+    assert_eq!(src, StrainSource::SeriesExtended { beyond: 2 });
+    assert!(close(&g, [4.9, 5.0, 5.1, 5.2]), "{g:?}");
+    let (g, src) = snapshot_strains(&snaps, Some(&[row(0, 1.0), row(3000, 1.6)]));
+    assert_eq!(src, StrainSource::Series);
+    assert!(close(&g, [1.0, 1.2, 1.4, 1.6]), "{g:?}");
+    // a series that covers none of them: the plates alone, from 0
+    for series in [None, Some(&[row(10_000, 7.0)][..])] {
+        let (g, src) = snapshot_strains(&snaps, series);
+        assert_eq!(src, StrainSource::PlateVelocity);
+        assert!(close(&g, [0.0, 0.1, 0.2, 0.3]), "{g:?}");
+    }
+}

@@ -12,6 +12,9 @@ pub fn run(inputs: &[PathBuf], out: &Path, walls: Option<&[u32]>) -> Result<()> 
     for (input, roles, material) in &all.roles {
         println!("{}: {roles}; {material}", input.display());
     }
+    for note in &all.notes {
+        println!("{note}");
+    }
     let report = analyze_inputs(&all, out, &AnalysisOptions::default())?;
     println!(
         "analysis of {} snapshots: {}",

@@ -232,6 +232,9 @@ fn render_dump(
     for (p, roles, source) in &inputs.roles {
         eprintln!("{}: {roles}; {source}", p.display());
     }
+    for note in &inputs.notes {
+        eprintln!("{note}");
+    }
     let frames = &inputs.snapshots;
     let b = bar(frames.len() as u64, a.quiet, "frames");
     for (k, s) in frames.iter().enumerate() {

@@ -16,7 +16,8 @@
 //! ```
 //! Columns may come in any order; `id x y z` and `radius` (or `diameter`)
 //! are required, `type`, `vx vy vz`, `omegax omegay omegaz`, `fx fy fz` are
-//! optional, unknown columns are ignored. A box flag `pp` (or `p`) marks a
+//! optional, unknown columns are ignored. A column named twice (LIGGGHTS's `id type type`)
+//! is read once, and every line must give it the same value twice. A box flag `pp` (or `p`) marks a
 //! periodic axis; anything else (`ff`, `fs`, `mm`, …, or no flag) is bounded. Triclinic boxes are rejected.
 //! Every error names the file, the line and the reason; no input panics.
 
@@ -314,7 +315,9 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         let names: Vec<&str> = cols.split_whitespace().collect();
         let mut map = Vec::with_capacity(names.len());
         let mut seen = [false; 16];
-        for name in &names {
+        // (column, earlier column of the same name): LIGGGHTS's tutorials write `id type type`
+        let mut repeats: Vec<(usize, usize)> = Vec::new();
+        for (at, name) in names.iter().enumerate() {
             let c = match *name {
                 "id" => Col::Id,
                 "type" => Col::Type,
@@ -346,7 +349,13 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
             };
             if let Some(s) = slot {
                 if seen[s] {
-                    return Err(self.err(ln, format!("duplicate column '{name}'")));
+                    let Some(first) = names[..at].iter().position(|n| n == name) else {
+                        return Err(self.err(ln, format!("duplicate column '{name}'")));
+                    };
+                    // read once; its values must equal the first column's (checked per line)
+                    repeats.push((at, first));
+                    map.push(Col::Ignore);
+                    continue;
                 }
                 seen[s] = true;
             }
@@ -431,6 +440,9 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
             if toks.next().is_some() {
                 return Err(self.err(ln, columns_found(map.len(), l)));
             }
+            if !repeats.is_empty() {
+                self.check_repeats(ln, l, &names, &repeats)?;
+            }
             if k == 0 {
                 first_line = ln;
             }
@@ -455,13 +467,51 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
             return Err(self.err(
                 first_line + again,
                 format!(
-                    "atom id {} again (first on line {})",
+                    "atom id {} again (first on line {}){}",
                     f.ids[again],
-                    first_line + first
+                    first_line + first,
+                    if f.ids[again] == 0 {
+                        ": each atom needs its own id, and a run with `atom_modify id no` writes 0 for all"
+                    } else {
+                        ""
+                    }
                 ),
             ));
         }
         Ok(f)
+    }
+}
+
+impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
+    /// Refuses an atom line where a repeated column's value differs from its first column's
+    /// (compared as numbers when both parse, else as text).
+    fn check_repeats(
+        &self,
+        ln: usize,
+        line: &str,
+        names: &[&str],
+        repeats: &[(usize, usize)],
+    ) -> Result<(), DumpError> {
+        let toks: Vec<&str> = line.split_ascii_whitespace().collect();
+        for &(at, first) in repeats {
+            let (a, b) = (toks[first], toks[at]);
+            let same = match (parse_f64(a), parse_f64(b)) {
+                (Some(x), Some(y)) => x == y,
+                _ => a == b,
+            };
+            if !same {
+                return Err(self.err(
+                    ln,
+                    format!(
+                        "column '{}' is given twice and its values differ ('{}' and '{}')",
+                        names[at],
+                        short(a),
+                        short(b)
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 }
 

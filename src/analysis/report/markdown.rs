@@ -33,7 +33,7 @@ fn overview(m: &mut String, r: &Report, opts: &AnalysisOptions) {
     let last = r.rows.last();
     let _ = writeln!(
         m,
-        "{} snapshots, steps {} to {}, strain {:.4} to {:.4} (strain from: {:?}).\n",
+        "{} snapshots, steps {} to {}, strain {:.4} to {:.4} (strain from {}).\n",
         r.rows.len(),
         first.map_or(0, |w| w.step),
         last.map_or(0, |w| w.step),

@@ -103,8 +103,11 @@ fn error_messages() {
     );
     let e = err("hello\n");
     assert_eq!(e, "dump.txt:1: expected 'ITEM: TIMESTEP', found 'hello'");
-    let e = err(&SAMPLE.replace("x y z id", "x y z id vx"));
-    assert!(e.starts_with("dump.txt:9: duplicate column 'vx'"), "{e}");
+    let e = err(&SAMPLE.replace("id radius", "id diameter radius"));
+    assert!(
+        e.starts_with("dump.txt:21: duplicate column 'radius'"),
+        "{e}"
+    );
     assert!(parse_dump("d", b"").unwrap().is_empty());
     let r = read_dump("/nonexistent/dump.txt").unwrap_err().to_string();
     assert!(r.starts_with("/nonexistent/dump.txt: "), "{r}");
@@ -121,6 +124,34 @@ fn refuses_a_repeated_atom_id() {
     assert_eq!(repeated_id(&[5, 1, 9, 1, 5]), Some((1, 3)));
     assert_eq!(repeated_id(&[3, 1, 2]), None);
     assert_eq!(repeated_id(&[]), None);
+}
+
+/// A column named twice (LIGGGHTS's tutorial layout `id type type x y z …`) is read once when
+/// every line gives it the same value twice, and refused at the first line where it differs;
+/// ids of 0 throughout (`atom_modify id no`) are refused with the reason.
+#[test]
+fn a_column_named_twice_is_read_once() {
+    let liggghts = SAMPLE
+        .replace("id diameter type extra", "id diameter type type extra")
+        .replace(" 0.2 1 7 ", " 0.2 1 1 7 ")
+        .replace(" 0.3 2 7 ", " 0.3 2 2.0 7 ");
+    let fr = parse_dump("dump.txt", liggghts.as_bytes()).unwrap();
+    assert_eq!(fr, parse_dump("dump.txt", SAMPLE.as_bytes()).unwrap());
+    let e = err(&liggghts.replace(" 0.3 2 2.0 7 ", " 0.3 2 1 7 "));
+    assert_eq!(
+        e,
+        "dump.txt:11: column 'type' is given twice and its values differ ('2' and '1')"
+    );
+    let e = err(&SAMPLE
+        .replace(" 0.5 2 0.3", " 0.5 0 0.3")
+        .replace(" 0.5 3 0.2", " 0.5 0 0.2")
+        .replace(" 0.5 1 0.2", " 0.5 0 0.2"));
+    assert!(
+        e.starts_with(
+            "dump.txt:11: atom id 0 again (first on line 10): each atom needs its own id"
+        ),
+        "{e}"
+    );
 }
 
 #[test]
