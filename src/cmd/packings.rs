@@ -58,10 +58,14 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
     let opts = AnalysisOptions::default();
     let mut packings: Vec<StaticPacking> = Vec::new();
     // Bad values fail before any packing is compacted.
-    for &mu in &a.friction {
+    for (k, &mu) in a.friction.iter().enumerate() {
         anyhow::ensure!(
             mu.is_finite() && mu >= 0.0,
             "--friction: {mu} is not a friction coefficient ≥ 0"
+        );
+        anyhow::ensure!(
+            !a.friction[..k].contains(&mu),
+            "--friction: {mu} is given twice (one packing each)"
         );
     }
     for &mu in &a.friction {
@@ -74,7 +78,7 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
             scene.shear.is_some(),
             "{file}: a packing needs the [shear] table (its pressure compacts the grains)"
         );
-        let dir = a.out.join(format!("mu-{mu}"));
+        let dir = a.out.join(packing_dir(mu));
         // A packing already made from the same scene text is measured again, not remade.
         let done = run::resume(&run::checkpoint_path(&dir))
             .ok()
@@ -138,4 +142,29 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
             .join(", ")
     );
     Ok(())
+}
+
+/// The folder of the packing at friction `mu`: `mu-0.05` as the value is written, and in
+/// exponent form (`mu-1e300`) when that would be long.
+fn packing_dir(mu: f64) -> String {
+    let plain = format!("{mu}");
+    if plain.len() <= 12 {
+        format!("mu-{plain}")
+    } else {
+        format!("mu-{mu:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn packing_folders_keep_short_names() {
+        use super::packing_dir;
+        assert_eq!(packing_dir(0.0), "mu-0");
+        assert_eq!(packing_dir(0.05), "mu-0.05");
+        assert_eq!(packing_dir(2.0), "mu-2");
+        assert_eq!(packing_dir(1e300), "mu-1e300");
+        assert_eq!(packing_dir(1e-20), "mu-1e-20");
+        assert_eq!(packing_dir(0.1 + 0.2), "mu-3.0000000000000004e-1");
+    }
 }

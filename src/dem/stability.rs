@@ -107,6 +107,16 @@ pub fn choose_time_step(
     }
 }
 
+/// Speed a grain gains falling across the box from rest: √(2 Σ |g_k| L_k) over the bounded
+/// axes (along a periodic axis a fall has no end, and no bound).
+pub fn free_fall_speed(gravity: [f64; 3], length: [f64; 3], periodic: [bool; 3]) -> f64 {
+    let work: f64 = (0..3)
+        .filter(|&k| !periodic[k])
+        .map(|k| gravity[k].abs() * length[k])
+        .sum();
+    (2.0 * work).sqrt()
+}
+
 /// Thresholds of the run-time checks.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Limits {
@@ -201,6 +211,15 @@ mod tests {
         let ts = choose_time_step(None, 0.2, 0.0035, 0.00455, &m, 1.0).unwrap();
         assert!((ts.dt - 0.2 * ts.rayleigh_time).abs() < 1e-18 || ts.dt < 0.2 * ts.rayleigh_time);
         assert!(ts.dt > 1e-6 && ts.dt < 2e-5, "{}", ts.dt);
+    }
+
+    #[test]
+    fn free_fall_counts_the_bounded_axes_only() {
+        let v = free_fall_speed([0.0, 0.0, -9.81], [0.1, 0.1, 0.5], [true, true, false]);
+        assert!((v - (2.0 * 9.81 * 0.5f64).sqrt()).abs() < 1e-12, "{v}");
+        let v = free_fall_speed([3.0, 0.0, -4.0], [2.0, 1.0, 1.0], [true, true, false]);
+        assert!((v - 8.0f64.sqrt()).abs() < 1e-12, "{v}");
+        assert_eq!(free_fall_speed([0.0; 3], [1.0; 3], [false; 3]), 0.0);
     }
 
     #[test]

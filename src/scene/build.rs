@@ -22,6 +22,10 @@ fn invalid(file: &str, key: &str, reason: String) -> SceneError {
 /// 130 days).
 const MAX_STAGE_STEPS: f64 = (1u64 << 50) as f64;
 
+/// Bytes a grain certainly takes while a world is built: well below a stepping world's peak,
+/// which `fivefold bench engine` prints.
+const BUILD_BYTES_PER_GRAIN: usize = 512;
+
 /// The radii a scene asks for.
 struct Radii {
     /// Those of `[grains.generate]`, in insertion order.
@@ -43,6 +47,7 @@ struct PlateGeometry {
 impl Scene {
     /// Builds the world: grains, walls, time step, stages.
     pub fn build(&self, file: &str) -> Result<Built, SceneError> {
+        self.check_memory(file)?;
         let material = self.material();
         let origin = DVec3::from_array(self.domain.origin);
         let domain = Domain {
@@ -363,10 +368,15 @@ impl Scene {
                 .max(s.compaction_max_speed)
                 .max(s.servo_max_speed)
         });
+        let d = &self.domain;
+        let fall = crate::dem::stability::free_fall_speed(d.gravity, d.size, d.periodic);
+        if self.time.expected_speed.is_none() {
+            self.check_fall(fall, radii.min, file)?;
+        }
         let expected = self
             .time
             .expected_speed
-            .unwrap_or((2.0 * max_init_speed).max(drive).max(0.1));
+            .unwrap_or((2.0 * max_init_speed).max(drive).max(fall).max(0.1));
         let fraction = self
             .time
             .rayleigh_fraction
@@ -393,6 +403,58 @@ impl Scene {
             check_interval: self.checks.every.max(1),
         };
         Ok(time_step)
+    }
+
+    /// Refuses a grain count whose world this process cannot allocate, before any of it is
+    /// built: a count that fits the box but not the machine had aborted in the allocator. The
+    /// probe reserves [`BUILD_BYTES_PER_GRAIN`] a grain and frees it untouched, so it costs no
+    /// memory; where the system promises any amount (overcommit), it passes.
+    fn check_memory(&self, file: &str) -> Result<(), SceneError> {
+        let count = self.grains.generate.as_ref().map_or(0, |g| g.count) + self.grains.list.len();
+        let bytes = count as u128 * BUILD_BYTES_PER_GRAIN as u128;
+        let fits = usize::try_from(bytes)
+            .ok()
+            .is_some_and(|b| Vec::<u8>::new().try_reserve_exact(b).is_ok());
+        if fits {
+            return Ok(());
+        }
+        let key = if self.grains.generate.is_some() {
+            "grains.generate.count"
+        } else {
+            "grains.list"
+        };
+        Err(invalid(
+            file,
+            key,
+            format!(
+                "{count} grains need at least {:.3e} bytes to build ({BUILD_BYTES_PER_GRAIN} a grain), more than this machine will allocate; lower the count, or run the case on a larger machine",
+                bytes as f64
+            ),
+        ))
+    }
+
+    /// Refuses a gravity under which two of the smallest grains meeting at the free-fall speed
+    /// would overlap beyond `checks.max_overlap_ratio` (the run would stop at once, blaming an
+    /// overlap).
+    fn check_fall(&self, fall: f64, r_min: f64, file: &str) -> Result<(), SceneError> {
+        use crate::dem::material::{effective_youngs, harmonic, hertz_max_overlap, sphere_mass};
+        let material = self.material();
+        let m = sphere_mass(r_min, &material);
+        let e_eff = effective_youngs(&material, &material);
+        let ratio = hertz_max_overlap(harmonic(m, m), harmonic(r_min, r_min), e_eff, fall) / r_min;
+        let limit = self.checks.max_overlap_ratio;
+        if ratio > limit {
+            return Err(SceneError::Invalid {
+                file: file.to_string(),
+                key: "domain.gravity".into(),
+                reason: format!(
+                    "a grain falling across the box reaches {fall:.3e} m/s, and two of the smallest grains meeting at that speed would overlap by {:.0} % of their radius, beyond checks.max_overlap_ratio ({:.0} %): the material is too soft for this gravity; lower it, or set time.expected_speed to the impact speed you expect",
+                    100.0 * ratio,
+                    100.0 * limit
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Refuses a stage that would take more than [`MAX_STAGE_STEPS`] steps: with a drive speed

@@ -159,6 +159,10 @@ fn refusals() -> Vec<(&'static str, Change)> {
             },
         ),
         (
+            "x.toml: `domain.origin`: x = 1e20 m is so far from 0 that positions there are rounded to 2.2e4 m, more than a millionth of the smallest diameter (7.000e-3 m); move the origin nearer 0",
+            |s| s.domain.origin[0] = 1e20,
+        ),
+        (
             "x.toml: `walls.spacing`: must lie in (0.2, 1] of the small diameter so no grain passes, got 0.2",
             |s| s.walls.as_mut().unwrap().spacing = 0.2,
         ),
@@ -231,6 +235,18 @@ fn every_refusal_keeps_its_message() {
         change(&mut s);
         let got = s.validate("x.toml").unwrap_err().to_string();
         assert_eq!(got, want);
+    }
+}
+
+/// An origin far enough from 0 to round positions coarser than a millionth of a grain is
+/// refused; one a kilometre away, or a small box near 0, is kept.
+#[test]
+fn only_a_far_origin_is_refused() {
+    let base = Scene::parse(DEFAULT_SCENE, "x.toml").unwrap();
+    for (origin, ok) in [(1e3, true), (-1e3, true), (1e8, false), (-1e8, false)] {
+        let mut s = base.clone();
+        s.domain.origin[1] = origin;
+        assert_eq!(s.validate("x.toml").is_ok(), ok, "{origin}");
     }
 }
 
@@ -312,6 +328,27 @@ fn build_refusals_keep_their_messages() {
                 shear.compaction_max_time = 1e12;
             }),
         ),
+        // beyond isize::MAX bytes, refused on any machine (a smaller count is refused where the
+        // system will not promise the memory)
+        (
+            "x.toml: `grains.generate.count`: 20000000000000000 grains need at least 1.024e19 bytes to build (512 a grain), more than this machine will allocate; lower the count, or run the case on a larger machine",
+            Box::new(|s| {
+                s.domain.size = [1e4, 1e4, 1e4];
+                s.grains.generate.as_mut().unwrap().count = 20_000_000_000_000_000;
+            }),
+        ),
+        (
+            "x.toml: `domain.gravity`: a grain falling across the box reaches 7.348e4 m/s, and two of the smallest grains meeting at that speed would overlap by 15376 % of their radius, beyond checks.max_overlap_ratio (25 %): the material is too soft for this gravity; lower it, or set time.expected_speed to the impact speed you expect",
+            Box::new(|s| s.domain.gravity = [0.0, 0.0, -1e10]),
+        ),
+        // the user's impact speed is taken at its word
+        (
+            "built",
+            Box::new(|s| {
+                s.domain.gravity = [0.0, 0.0, -1e10];
+                s.time.expected_speed = Some(1.0);
+            }),
+        ),
         (
             "x.toml: `time.dt`: time step 1e0 s is 17087.33 × the Rayleigh time 5.852288323842071e-5 s of the smallest grain; the stable limit is 5.06965141970917e-5 s (min of 1 × T_R and a quarter of the Hertz contact time 2.027860567883668e-4 s) — use dt ≤ 5.06965141970917e-5 s or omit dt for the automatic step",
             Box::new(|s| s.time.dt = Some(1.0)),
@@ -331,6 +368,31 @@ fn build_refusals_keep_their_messages() {
         }
     }
     assert!(errs.is_empty(), "{errs}");
+}
+
+/// Gravity's free fall across the box is an expected impact speed: the automatic step
+/// shortens as the fall speeds up (Hertz t_c ∝ v^−1/5), and gravity along a periodic axis,
+/// where a fall has no bound, changes nothing.
+#[test]
+fn gravity_shortens_the_automatic_step() {
+    let base = Scene::parse(DEFAULT_SCENE, "x.toml").unwrap();
+    let dt = |g: [f64; 3]| {
+        let mut s = base.clone();
+        s.domain.gravity = g;
+        s.build("x.toml").unwrap().time_step.dt
+    };
+    let none = dt([0.0; 3]);
+    let earth = dt([0.0, 0.0, -9.81]);
+    let strong = dt([0.0, 0.0, -500.0]);
+    assert!(strong < earth && earth < none, "{strong} {earth} {none}");
+    // v = √(2 g L_z) = 16.4 m/s against the drive's 1 m/s
+    let v = (2.0f64 * 500.0 * 0.27).sqrt();
+    assert!(
+        (strong / none - v.powf(-0.2)).abs() < 1e-9,
+        "{}",
+        strong / none
+    );
+    assert_eq!(dt([-9.81, 0.0, 0.0]), none);
 }
 
 #[test]

@@ -198,6 +198,27 @@ impl Scene {
                 );
             }
         }
+        // Far from 0, f64 positions are too coarse for contacts: a box at x = 1e20 m has every
+        // edge rounded to 0 m.
+        let smallest = g
+            .list
+            .iter()
+            .map(|gr| 2.0 * gr.radius)
+            .chain(g.generate.as_ref().map(|gen_| 2.0 * gen_.small_radius()))
+            .fold(f64::INFINITY, f64::min);
+        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+            let reach = d.origin[k].abs().max((d.origin[k] + d.size[k]).abs());
+            let spacing = reach * f64::EPSILON;
+            if spacing > 1e-6 * smallest {
+                return bad(
+                    "domain.origin",
+                    format!(
+                        "{axis} = {:e} m is so far from 0 that positions there are rounded to {spacing:.1e} m, more than a millionth of the smallest diameter ({smallest:.3e} m); move the origin nearer 0",
+                        d.origin[k]
+                    ),
+                );
+            }
+        }
         if let Some(w) = &self.walls {
             if w.kind == WallKind::Rough && (d.periodic[2] || !d.periodic[0] || !d.periodic[1]) {
                 return bad("walls.kind", "rough plates need x and y periodic and z bounded (domain.periodic = [true, true, false])".into());
