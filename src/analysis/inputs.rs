@@ -60,95 +60,98 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
         }
     }
     let mut all = Inputs::default();
-    // origin[k]: the input that snapshot k came from
-    let mut origin = Vec::new();
-    for (i, input) in inputs.iter().enumerate() {
+    // where each snapshot came from, in the order of `all.snapshots`
+    let mut sources = Vec::new();
+    for input in inputs {
         if input.is_dir() {
-            read_run_folder(input, walls, &mut all)?;
+            read_run_folder(input, walls, &mut all, &mut sources)?;
         } else {
             let frames = crate::io::dump::read_dump(input)?;
-            add_dump_frames(input, &frames, walls, &mut all)?;
+            let files = vec![input.clone(); frames.len()];
+            add_dump_frames(input, &frames, &files, walls, &mut all, &mut sources)?;
         }
-        origin.resize(all.snapshots.len(), i);
     }
-    check_one_run(inputs, &all.snapshots, &origin)?;
-    let mut pairs: Vec<(Snapshot, usize)> = std::mem::take(&mut all.snapshots)
+    let mut pairs: Vec<(Snapshot, Source)> = std::mem::take(&mut all.snapshots)
         .into_iter()
-        .zip(origin)
+        .zip(sources)
         .collect();
     // stable: snapshots of one step stay in input order
     pairs.sort_by_key(|(s, _)| s.step);
-    let mut kept: Vec<(Snapshot, usize)> = Vec::with_capacity(pairs.len());
-    for (s, i) in pairs {
-        if let Some((first, j)) = kept.last().filter(|(p, _)| p.step == s.step) {
-            let (a, b) = (&inputs[*j], &inputs[i]);
-            let both = if a == b {
-                a.display().to_string()
+    let mut kept: Vec<(Snapshot, Source)> = Vec::with_capacity(pairs.len());
+    for (s, src) in pairs {
+        let Some((first, first_src)) = kept.last_mut().filter(|(p, _)| p.step == s.step) else {
+            kept.push((s, src));
+            continue;
+        };
+        let (a, b) = (first_src.file.display(), src.file.display());
+        anyhow::ensure!(
+            same_spheres(first, &s),
+            "{}",
+            if first_src.file == src.file {
+                format!(
+                    "{a}: step {} is given twice with different spheres (a restart that wrote the step again, or frames of different runs); remove one of the two frames",
+                    s.step
+                )
             } else {
-                format!("{} and {}", a.display(), b.display())
-            };
-            anyhow::ensure!(
-                same_state(first, &s),
-                "step {} is given twice with different spheres ({both}): snapshots of different runs, or a restart that wrote the step again; remove one",
-                s.step
-            );
+                format!(
+                    "step {} is given twice with different spheres ({a} and {b}): snapshots of different runs, or a restart that wrote the step again; leave one of them out",
+                    s.step
+                )
+            }
+        );
+        let both = if first_src.file == src.file {
+            format!("twice in {a}")
+        } else {
+            format!("{a} and {b}")
+        };
+        if src.exact && !first_src.exact {
             all.notes.push(format!(
-                "step {} is given twice with the same spheres ({both}); it is analysed once",
+                "step {} is given twice with the same spheres ({both}); it is analysed once, from {b} (full precision)",
                 s.step
             ));
-            continue;
+            *first = s;
+            *first_src = src;
+        } else {
+            all.notes.push(format!(
+                "step {} is given twice with the same spheres ({both}); it is analysed once, from {a}",
+                s.step
+            ));
         }
-        kept.push((s, i));
     }
     all.snapshots = kept.into_iter().map(|(s, _)| s).collect();
     Ok(all)
 }
 
-/// Whether two snapshots of one step hold the same spheres in the same state (a restart's
-/// exact repeat of a frame).
-fn same_state(a: &Snapshot, b: &Snapshot) -> bool {
-    a.ids == b.ids && a.pos == b.pos && a.radius == b.radius && a.vel == b.vel && a.omega == b.omega
+/// The file a snapshot was read from, and whether it holds the state at full precision (a
+/// `snap.*.bin`) rather than as a dump's text.
+#[derive(Clone, Debug)]
+struct Source {
+    file: PathBuf,
+    exact: bool,
 }
 
-/// Refuses inputs that cannot be one run: a different number of grains, periodic lengths or
-/// material than the first input's. Within one input these may change (grains poured in).
-fn check_one_run(inputs: &[PathBuf], snaps: &[Snapshot], origin: &[usize]) -> anyhow::Result<()> {
-    let mut firsts = origin
-        .iter()
-        .enumerate()
-        .filter(|&(k, &i)| k == 0 || origin[k - 1] != i)
-        .map(|(k, &i)| (&inputs[i], &snaps[k]));
-    let Some((a, s)) = firsts.next() else {
-        return Ok(());
-    };
-    for (b, t) in firsts {
-        let differ = |what: String| {
-            anyhow::anyhow!(
-                "{} and {} cannot be one run: {what}; analyse them one at a time",
-                a.display(),
-                b.display()
-            )
-        };
-        if s.n_free != t.n_free {
-            return Err(differ(format!("{} grains against {}", s.n_free, t.n_free)));
-        }
-        for (axis, name) in ["x", "y", "z"].iter().enumerate() {
-            let (la, lb) = (s.domain.length()[axis], t.domain.length()[axis]);
-            let periodic = s.domain.periodic[axis] || t.domain.periodic[axis];
-            if periodic && la != lb {
-                return Err(differ(format!(
-                    "a periodic length in {name} of {la} m against {lb} m"
-                )));
-            }
-        }
-        if s.material != t.material {
-            return Err(differ(format!(
-                "the material differs ({:?} against {:?})",
-                s.material, t.material
-            )));
-        }
+/// Whether two snapshots of one step hold the same spheres at the same places, matched by id
+/// in any order: every id in both, centres within 1e-3 mean diameters (minimum image) and radii
+/// within 1e-5 of each other. A dump's text (LAMMPS's `%g`, six digits) rounds a state far
+/// less than that, and two different runs at one step differ far more.
+fn same_spheres(a: &Snapshot, b: &Snapshot) -> bool {
+    if a.len() != b.len() {
+        return false;
     }
-    Ok(())
+    let d_mean = if a.is_empty() {
+        0.0
+    } else {
+        2.0 * a.radius.iter().sum::<f64>() / a.len() as f64
+    };
+    let tol = 1e-3 * d_mean;
+    let at: std::collections::HashMap<u32, usize> =
+        a.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    b.ids.iter().enumerate().all(|(kb, id)| {
+        at.get(id).is_some_and(|&ka| {
+            a.domain.delta(a.pos[ka], b.pos[kb]).length() <= tol
+                && (a.radius[ka] - b.radius[kb]).abs() <= 1e-5 * a.radius[ka].abs()
+        })
+    })
 }
 
 /// The material of dumps in `dir`: its `scene.toml` (written by an export) or the seed's.
@@ -166,11 +169,14 @@ pub fn dump_material(dir: Option<&Path>) -> anyhow::Result<(Material, String)> {
     ))
 }
 
+/// Adds the snapshots of `frames` (read from `files`, one each) of the input `input`.
 fn add_dump_frames(
     input: &Path,
     frames: &[DumpFrame],
+    files: &[PathBuf],
     walls: Option<&[u32]>,
     all: &mut Inputs,
+    sources: &mut Vec<Source>,
 ) -> anyhow::Result<()> {
     let roles =
         decide_roles(frames, walls).map_err(|e| anyhow::anyhow!("{}: {e}", input.display()))?;
@@ -180,10 +186,14 @@ fn add_dump_frames(
         input.parent()
     };
     let (material, source) = dump_material(dir)?;
-    for f in frames {
+    for (f, file) in frames.iter().zip(files) {
         let s = super::snapshot_from_dump(f, &material, &roles);
         check_images(input, &s)?;
         all.snapshots.push(s);
+        sources.push(Source {
+            file: file.clone(),
+            exact: false,
+        });
     }
     all.roles.push((input.to_path_buf(), roles, source));
     Ok(())
@@ -232,7 +242,12 @@ pub fn dump_files(dir: &Path) -> std::io::Result<Vec<PathBuf>> {
 
 /// The folder's `snap.*.bin` snapshots (not the `.prev.bin` copies) in name order, or else its
 /// dumps, and its `timeseries.csv` when there is one.
-fn read_run_folder(input: &Path, walls: Option<&[u32]>, all: &mut Inputs) -> anyhow::Result<()> {
+fn read_run_folder(
+    input: &Path,
+    walls: Option<&[u32]>,
+    all: &mut Inputs,
+    sources: &mut Vec<Source>,
+) -> anyhow::Result<()> {
     let mut files: Vec<PathBuf> = std::fs::read_dir(input)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| {
@@ -249,17 +264,26 @@ fn read_run_folder(input: &Path, walls: Option<&[u32]>, all: &mut Inputs) -> any
             "{}: no snap.*.bin snapshots and no dump.*.txt / *.lammpstrj dumps in this folder",
             input.display()
         );
-        let mut frames = Vec::new();
+        let mut read = Vec::new();
         for d in &dumps {
-            frames.extend(crate::io::dump::read_dump(d)?);
+            read.extend(
+                crate::io::dump::read_dump(d)?
+                    .into_iter()
+                    .map(|f| (f, d.clone())),
+            );
         }
         // a step in two dumps is kept once or refused by `load_inputs`
-        frames.sort_by_key(|f| f.timestep);
-        add_dump_frames(input, &frames, walls, all)?;
+        read.sort_by_key(|(f, _)| f.timestep);
+        let (frames, files): (Vec<DumpFrame>, Vec<PathBuf>) = read.into_iter().unzip();
+        add_dump_frames(input, &frames, &files, walls, all, sources)?;
     }
     for f in files {
         all.snapshots
             .push(crate::io::checkpoint::load::<Snapshot>(&f)?);
+        sources.push(Source {
+            file: f,
+            exact: true,
+        });
     }
     let ts = input.join("timeseries.csv");
     if ts.exists() {
@@ -338,9 +362,10 @@ mod tests {
     }
 
     /// A step given twice is analysed once when both hold the same spheres (a restart's
-    /// repeat), and refused when they differ; inputs of different grain counts are refused.
+    /// repeat, in any atom order, within text rounding), and refused when they differ, naming
+    /// both files; inputs of different grain counts are read (atoms may leave a run).
     #[test]
-    fn snapshots_of_different_runs_are_refused() {
+    fn a_step_given_twice_is_read_once_or_refused() {
         let dir = tempfile::tempdir().unwrap();
         let write = |name: &str, text: String| {
             let p = dir.path().join(name);
@@ -348,12 +373,25 @@ mod tests {
             p
         };
         let a = write("a.txt", frame(10, 0.5, 2) + &frame(20, 0.5, 2));
-        let again = write("again.txt", frame(20, 0.5, 2) + &frame(30, 0.5, 2));
+        // the repeat lists its atoms in the other order, rounded 1e-5 mean diameters away
+        let shuffled = {
+            let f = frame(20, 0.500001, 2);
+            let (head, atoms) = f.split_at(f.find("radius\n").unwrap() + 7);
+            let mut lines: Vec<&str> = atoms.lines().collect();
+            lines.reverse();
+            format!("{head}{}\n", lines.join("\n"))
+        };
+        let again = write("again.txt", shuffled + &frame(30, 0.5, 2));
         let all = load_inputs(&[a.clone(), again.clone()], None).unwrap();
         let steps: Vec<u64> = all.snapshots.iter().map(|s| s.step).collect();
         assert_eq!(steps, [10, 20, 30]);
         assert_eq!(all.notes.len(), 1, "{:?}", all.notes);
-        assert!(all.notes[0].starts_with("step 20 is given twice with the same spheres ("));
+        assert!(
+            all.notes[0].starts_with("step 20 is given twice with the same spheres (")
+                && all.notes[0].contains("again.txt); it is analysed once, from "),
+            "{:?}",
+            all.notes
+        );
         let other = write("other.txt", frame(20, 0.6, 2));
         let e = load_inputs(&[a.clone(), other], None)
             .unwrap_err()
@@ -367,16 +405,11 @@ mod tests {
         let within = write("within.txt", frame(10, 0.5, 2) + &frame(10, 0.7, 2));
         let e = load_inputs(&[within], None).unwrap_err().to_string();
         assert!(
-            e.contains("with different spheres (") && e.contains("within.txt)"),
+            e.contains("within.txt: step 10 is given twice with different spheres")
+                && e.ends_with("remove one of the two frames"),
             "{e}"
         );
         let more = write("more.txt", frame(40, 0.5, 3));
-        let e = load_inputs(&[a, more], None).unwrap_err().to_string();
-        assert!(
-            e.contains(
-                "more.txt cannot be one run: 2 grains against 3; analyse them one at a time"
-            ),
-            "{e}"
-        );
+        assert_eq!(load_inputs(&[a, more], None).unwrap().snapshots.len(), 3);
     }
 }

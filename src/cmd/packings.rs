@@ -145,11 +145,12 @@ pub fn run(a: &PackingsArgs) -> Result<()> {
 }
 
 /// The folder of the packing at friction `mu`: `mu-0.05` as the value is written, and in
-/// exponent form (`mu-1e300`) when that would be long.
+/// exponent form (`mu-1e300`) when that name would pass a file name's 255 bytes (so every
+/// folder that could be made before keeps its name, and is reused).
 fn packing_dir(mu: f64) -> String {
-    let plain = format!("{mu}");
-    if plain.len() <= 12 {
-        format!("mu-{plain}")
+    let plain = format!("mu-{mu}");
+    if plain.len() <= 255 {
+        plain
     } else {
         format!("mu-{mu:e}")
     }
@@ -164,7 +165,8 @@ mod tests {
         assert_eq!(packing_dir(0.05), "mu-0.05");
         assert_eq!(packing_dir(2.0), "mu-2");
         assert_eq!(packing_dir(1e300), "mu-1e300");
-        assert_eq!(packing_dir(1e-20), "mu-1e-20");
-        assert_eq!(packing_dir(0.1 + 0.2), "mu-3.0000000000000004e-1");
+        assert_eq!(packing_dir(1e-20), "mu-0.00000000000000000001");
+        assert_eq!(packing_dir(0.1 + 0.2), "mu-0.30000000000000004");
+        assert_eq!(packing_dir(1e-300), "mu-1e-300");
     }
 }

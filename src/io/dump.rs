@@ -218,6 +218,8 @@ enum Col {
     V(usize),
     Omega(usize),
     F(usize),
+    /// A column named again: its value must equal that of the column at this position.
+    Again(usize),
     Ignore,
 }
 
@@ -315,8 +317,8 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         let names: Vec<&str> = cols.split_whitespace().collect();
         let mut map = Vec::with_capacity(names.len());
         let mut seen = [false; 16];
-        // (column, earlier column of the same name): LIGGGHTS's tutorials write `id type type`
-        let mut repeats: Vec<(usize, usize)> = Vec::new();
+        // a column named again (LIGGGHTS's tutorials write `id type type`) is checked, not read
+        let mut repeats = false;
         for (at, name) in names.iter().enumerate() {
             let c = match *name {
                 "id" => Col::Id,
@@ -345,16 +347,15 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                 Col::V(a) => Some(6 + a),
                 Col::Omega(a) => Some(9 + a),
                 Col::F(a) => Some(12 + a),
-                Col::Ignore => None,
+                Col::Again(_) | Col::Ignore => None,
             };
             if let Some(s) = slot {
                 if seen[s] {
                     let Some(first) = names[..at].iter().position(|n| n == name) else {
                         return Err(self.err(ln, format!("duplicate column '{name}'")));
                     };
-                    // read once; its values must equal the first column's (checked per line)
-                    repeats.push((at, first));
-                    map.push(Col::Ignore);
+                    repeats = true;
+                    map.push(Col::Again(first));
                     continue;
                 }
                 seen[s] = true;
@@ -397,6 +398,7 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         let mut fo = has_f.then(|| Vec::with_capacity(cap));
         // atom lines are consecutive: atom k stands on line first_line + k
         let mut first_line = 0;
+        let mut line_toks: Vec<&str> = Vec::with_capacity(if repeats { map.len() } else { 0 });
         for k in 0..n {
             let (ln, l) = match self.lines.next() {
                 Some((k0, l)) if !l.trim_start().starts_with("ITEM:") => {
@@ -419,10 +421,15 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
             let mut ww = [0.0; 3];
             let mut ff = [0.0; 3];
             let mut toks = l.split_ascii_whitespace();
+            // the line's tokens so far, kept only where a column is named again
+            line_toks.clear();
             for c in &map {
                 let Some(tok) = toks.next() else {
                     return Err(self.err(ln, columns_found(map.len(), l)));
                 };
+                if repeats {
+                    line_toks.push(tok);
+                }
                 let bad =
                     |what: &str| self.err(ln, format!("cannot parse {what} '{}'", short(tok)));
                 match *c {
@@ -434,15 +441,26 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                     Col::V(a) => vv[a] = parse_f64(tok).ok_or_else(|| bad("velocity"))?,
                     Col::Omega(a) => ww[a] = parse_f64(tok).ok_or_else(|| bad("omega"))?,
                     Col::F(a) => ff[a] = parse_f64(tok).ok_or_else(|| bad("force"))?,
+                    Col::Again(first) => same_value(line_toks[first], tok)
+                        .then_some(())
+                        .ok_or_else(|| {
+                            self.err(
+                                ln,
+                                format!(
+                                    "column '{}' is given twice and its values differ ('{}' and '{}')",
+                                    names[first],
+                                    short(line_toks[first]),
+                                    short(tok)
+                                ),
+                            )
+                        })?,
                     Col::Ignore => {}
                 }
             }
             if toks.next().is_some() {
                 return Err(self.err(ln, columns_found(map.len(), l)));
             }
-            if !repeats.is_empty() {
-                self.check_repeats(ln, l, &names, &repeats)?;
-            }
+
             if k == 0 {
                 first_line = ln;
             }
@@ -482,37 +500,10 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
     }
 }
 
-impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
-    /// Refuses an atom line where a repeated column's value differs from its first column's
-    /// (compared as numbers when both parse, else as text).
-    fn check_repeats(
-        &self,
-        ln: usize,
-        line: &str,
-        names: &[&str],
-        repeats: &[(usize, usize)],
-    ) -> Result<(), DumpError> {
-        let toks: Vec<&str> = line.split_ascii_whitespace().collect();
-        for &(at, first) in repeats {
-            let (a, b) = (toks[first], toks[at]);
-            let same = match (parse_f64(a), parse_f64(b)) {
-                (Some(x), Some(y)) => x == y,
-                _ => a == b,
-            };
-            if !same {
-                return Err(self.err(
-                    ln,
-                    format!(
-                        "column '{}' is given twice and its values differ ('{}' and '{}')",
-                        names[at],
-                        short(a),
-                        short(b)
-                    ),
-                ));
-            }
-        }
-        Ok(())
-    }
+/// Whether two tokens of a column named twice give the same value: the same text, or numbers
+/// that compare equal (`2` and `2.0`).
+fn same_value(a: &str, b: &str) -> bool {
+    a == b || matches!((parse_f64(a), parse_f64(b)), (Some(x), Some(y)) if x == y)
 }
 
 fn columns_found(want: usize, line: &str) -> String {

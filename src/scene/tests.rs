@@ -159,8 +159,12 @@ fn refusals() -> Vec<(&'static str, Change)> {
             },
         ),
         (
-            "x.toml: `domain.origin`: x = 1e20 m is so far from 0 that positions there are rounded to 2.2e4 m, more than a millionth of the smallest diameter (7.000e-3 m); move the origin nearer 0",
+            "x.toml: `domain.origin`: the box's edge at x = 1e20 m is so far from 0 that positions there are rounded to 2.2e4 m, more than a millionth of the smallest diameter (7.000e-3 m); move the origin nearer 0",
             |s| s.domain.origin[0] = 1e20,
+        ),
+        (
+            "x.toml: `domain.size`: the box's edge at y = 1e8 m is so far from 0 that positions there are rounded to 2.2e-8 m, more than a millionth of the smallest diameter (7.000e-3 m); make the box smaller",
+            |s| s.domain.size[1] = 1e8,
         ),
         (
             "x.toml: `walls.spacing`: must lie in (0.2, 1] of the small diameter so no grain passes, got 0.2",

@@ -206,18 +206,23 @@ impl Scene {
             .map(|gr| 2.0 * gr.radius)
             .chain(g.generate.as_ref().map(|gen_| 2.0 * gen_.small_radius()))
             .fold(f64::INFINITY, f64::min);
+        let coarse = |x: f64| x.abs() * f64::EPSILON > 1e-6 * smallest;
         for (k, axis) in ["x", "y", "z"].iter().enumerate() {
-            let reach = d.origin[k].abs().max((d.origin[k] + d.size[k]).abs());
-            let spacing = reach * f64::EPSILON;
-            if spacing > 1e-6 * smallest {
-                return bad(
-                    "domain.origin",
-                    format!(
-                        "{axis} = {:e} m is so far from 0 that positions there are rounded to {spacing:.1e} m, more than a millionth of the smallest diameter ({smallest:.3e} m); move the origin nearer 0",
-                        d.origin[k]
-                    ),
-                );
-            }
+            let (lo, hi) = (d.origin[k], d.origin[k] + d.size[k]);
+            let (key, edge, advice) = if coarse(lo) {
+                ("domain.origin", lo, "move the origin nearer 0")
+            } else if coarse(hi) {
+                ("domain.size", hi, "make the box smaller")
+            } else {
+                continue;
+            };
+            return bad(
+                key,
+                format!(
+                    "the box's edge at {axis} = {edge:e} m is so far from 0 that positions there are rounded to {:.1e} m, more than a millionth of the smallest diameter ({smallest:.3e} m); {advice}",
+                    edge.abs() * f64::EPSILON
+                ),
+            );
         }
         if let Some(w) = &self.walls {
             if w.kind == WallKind::Rough && (d.periodic[2] || !d.periodic[0] || !d.periodic[1]) {

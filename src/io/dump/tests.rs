@@ -137,6 +137,7 @@ fn a_column_named_twice_is_read_once() {
         .replace(" 0.3 2 7 ", " 0.3 2 2.0 7 ");
     let fr = parse_dump("dump.txt", liggghts.as_bytes()).unwrap();
     assert_eq!(fr, parse_dump("dump.txt", SAMPLE.as_bytes()).unwrap());
+    assert!(same_value("nan", "nan") && same_value("2", "2.0") && !same_value("1", "2"));
     let e = err(&liggghts.replace(" 0.3 2 2.0 7 ", " 0.3 2 1 7 "));
     assert_eq!(
         e,
