@@ -62,7 +62,10 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
     let mut all = Inputs::default();
     // where each snapshot came from, in the order of `all.snapshots`
     let mut sources = Vec::new();
+    // each input with the index of its first snapshot
+    let mut firsts = Vec::new();
     for input in inputs {
+        let before = all.snapshots.len();
         if input.is_dir() {
             read_run_folder(input, walls, &mut all, &mut sources)?;
         } else {
@@ -70,7 +73,11 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
             let files = vec![input.clone(); frames.len()];
             add_dump_frames(input, &frames, &files, walls, &mut all, &mut sources)?;
         }
+        if all.snapshots.len() > before {
+            firsts.push((input.clone(), before));
+        }
     }
+    note_differences(&mut all, &firsts);
     let mut pairs: Vec<(Snapshot, Source)> = std::mem::take(&mut all.snapshots)
         .into_iter()
         .zip(sources)
@@ -84,21 +91,22 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
             continue;
         };
         let (a, b) = (first_src.file.display(), src.file.display());
-        anyhow::ensure!(
-            same_spheres(first, &s),
-            "{}",
-            if first_src.file == src.file {
-                format!(
-                    "{a}: step {} is given twice with different spheres (a restart that wrote the step again, or frames of different runs); remove one of the two frames",
-                    s.step
-                )
-            } else {
-                format!(
-                    "step {} is given twice with different spheres ({a} and {b}): snapshots of different runs, or a restart that wrote the step again; leave one of them out",
-                    s.step
-                )
-            }
-        );
+        if let Err(why) = same_spheres(first, &s) {
+            anyhow::bail!(
+                "{}",
+                if first_src.file == src.file {
+                    format!(
+                        "{a}: step {} is given twice with different spheres ({why}): a restart that wrote the step again, or frames of different runs; remove one of the two frames",
+                        s.step
+                    )
+                } else {
+                    format!(
+                        "step {} is given twice with different spheres ({a} and {b}: {why}): snapshots of different runs, or a restart that wrote the step again; leave one of them out",
+                        s.step
+                    )
+                }
+            );
+        }
         let both = if first_src.file == src.file {
             format!("twice in {a}")
         } else {
@@ -131,27 +139,89 @@ struct Source {
 }
 
 /// Whether two snapshots of one step hold the same spheres at the same places, matched by id
-/// in any order: every id in both, centres within 1e-3 mean diameters (minimum image) and radii
-/// within 1e-5 of each other. A dump's text (LAMMPS's `%g`, six digits) rounds a state far
-/// less than that, and two different runs at one step differ far more.
-fn same_spheres(a: &Snapshot, b: &Snapshot) -> bool {
+/// in any order: every id in both, each centre coordinate within the larger of 1e-3 mean
+/// diameters and 1e-5 of its value (minimum image), and radii within 1e-5 of each other. A
+/// dump's text (LAMMPS's `%g`, six digits) rounds a coordinate by at most 5e-6 of its value,
+/// and two different runs at one step differ far more. `Err` says what differs first.
+fn same_spheres(a: &Snapshot, b: &Snapshot) -> Result<(), String> {
     if a.len() != b.len() {
-        return false;
+        return Err(format!("{} spheres against {}", a.len(), b.len()));
     }
     let d_mean = if a.is_empty() {
         0.0
     } else {
         2.0 * a.radius.iter().sum::<f64>() / a.len() as f64
     };
-    let tol = 1e-3 * d_mean;
+    // a radius that is not a number leaves only exact agreement
+    let abs_tol = if d_mean.is_finite() {
+        1e-3 * d_mean
+    } else {
+        0.0
+    };
+    let close = |x: f64, y: f64, d: f64, rel: f64| {
+        x.to_bits() == y.to_bits() || d.abs() <= abs_tol.max(rel * x.abs().max(y.abs()))
+    };
     let at: std::collections::HashMap<u32, usize> =
         a.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
-    b.ids.iter().enumerate().all(|(kb, id)| {
-        at.get(id).is_some_and(|&ka| {
-            a.domain.delta(a.pos[ka], b.pos[kb]).length() <= tol
-                && (a.radius[ka] - b.radius[kb]).abs() <= 1e-5 * a.radius[ka].abs()
-        })
-    })
+    if at.len() != a.len() {
+        return Err("an id is repeated, so spheres cannot be matched".into());
+    }
+    for (kb, id) in b.ids.iter().enumerate() {
+        let Some(&ka) = at.get(id) else {
+            return Err(format!("sphere id {id} is in one only"));
+        };
+        let (pa, pb) = (a.pos[ka], b.pos[kb]);
+        let delta = a.domain.delta(pa, pb);
+        let placed = (0..3).all(|k| close(pa[k], pb[k], delta[k], 1e-5));
+        if !placed {
+            return Err(format!(
+                "sphere id {id} lies {:.3e} m from its place in the other",
+                delta.length()
+            ));
+        }
+        let (ra, rb) = (a.radius[ka], b.radius[kb]);
+        if !(ra.to_bits() == rb.to_bits() || (ra - rb).abs() <= 1e-5 * ra.abs()) {
+            return Err(format!(
+                "sphere id {id} has radius {ra:e} m against {rb:e} m"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Notes where an input's first snapshot differs from the first input's in grain count,
+/// periodic lengths or material: such inputs are read as one run, which the note lets a reader
+/// question (atoms may leave a run, and a dump's material is assumed).
+fn note_differences(all: &mut Inputs, firsts: &[(PathBuf, usize)]) {
+    let Some(&(ref a, ka)) = firsts.first() else {
+        return;
+    };
+    for (b, kb) in &firsts[1..] {
+        let (s, t) = (&all.snapshots[ka], &all.snapshots[*kb]);
+        let mut differs = Vec::new();
+        if s.n_free != t.n_free {
+            differs.push(format!("{} grains against {}", s.n_free, t.n_free));
+        }
+        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+            let (la, lb) = (s.domain.length()[k], t.domain.length()[k]);
+            if (s.domain.periodic[k] || t.domain.periodic[k]) && la != lb {
+                differs.push(format!(
+                    "a periodic length in {axis} of {la} m against {lb} m"
+                ));
+            }
+        }
+        if s.material != t.material {
+            differs.push("another material".into());
+        }
+        if !differs.is_empty() {
+            all.notes.push(format!(
+                "{} differs from {} ({}); they are analysed as one run",
+                b.display(),
+                a.display(),
+                differs.join(", ")
+            ));
+        }
+    }
 }
 
 /// The material of dumps in `dir`: its `scene.toml` (written by an export) or the seed's.
@@ -187,6 +257,7 @@ fn add_dump_frames(
     };
     let (material, source) = dump_material(dir)?;
     for (f, file) in frames.iter().zip(files) {
+        check_ids(file, f)?;
         let s = super::snapshot_from_dump(f, &material, &roles);
         check_images(input, &s)?;
         all.snapshots.push(s);
@@ -196,6 +267,26 @@ fn add_dump_frames(
         });
     }
     all.roles.push((input.to_path_buf(), roles, source));
+    Ok(())
+}
+
+/// Refuses atom ids that a snapshot's 32-bit ids (the dump's id − 1) cannot keep apart: ids
+/// beyond 2^32, and id 0 beside id 1 (LAMMPS numbers atoms from 1).
+fn check_ids(file: &Path, f: &DumpFrame) -> anyhow::Result<()> {
+    let big = f.ids.iter().find(|&&id| id > 1 << 32);
+    if let Some(id) = big {
+        anyhow::bail!(
+            "{}: timestep {}: atom id {id} is beyond 2^32, the largest id fivefold keeps",
+            file.display(),
+            f.timestep
+        );
+    }
+    anyhow::ensure!(
+        !(f.ids.contains(&0) && f.ids.contains(&1)),
+        "{}: timestep {}: atom ids 0 and 1 are both given; fivefold keeps ids from 1 (as LAMMPS numbers them) or from 0, not both",
+        file.display(),
+        f.timestep
+    );
     Ok(())
 }
 
@@ -392,15 +483,37 @@ mod tests {
             "{:?}",
             all.notes
         );
-        let other = write("other.txt", frame(20, 0.6, 2));
+        // the tolerance is 1e-3 mean diameters (1e-4 m) here: 5e-5 m passes, 2e-4 m does not
+        let near = write("near.txt", frame(20, 0.50005, 2));
+        assert_eq!(
+            load_inputs(&[a.clone(), near], None)
+                .unwrap()
+                .snapshots
+                .len(),
+            2
+        );
+        let other = write("other.txt", frame(20, 0.5002, 2));
         let e = load_inputs(&[a.clone(), other], None)
             .unwrap_err()
             .to_string();
         assert!(
             e.starts_with("step 20 is given twice with different spheres (")
                 && e.contains("a.txt and ")
-                && e.contains("other.txt): snapshots of different runs"),
+                && e.contains("other.txt: sphere id 0 lies 2.000e-4 m from its place in the other): snapshots of different runs"),
             "{e}"
+        );
+        // far from 0, six digits round by more than 1e-3 diameters: 1e-5 of the value counts
+        let far = |x: f64| {
+            format!(
+                "ITEM: TIMESTEP\n50\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n1000 1001\n0 1\n0 1\n\
+                 ITEM: ATOMS id type x y z radius\n1 1 {x} 0.5 0.5 0.05\n"
+            )
+        };
+        let full = write("full.txt", far(1000.5039));
+        let rounded = write("rounded.txt", far(1000.5));
+        assert_eq!(
+            load_inputs(&[full, rounded], None).unwrap().snapshots.len(),
+            1
         );
         let within = write("within.txt", frame(10, 0.5, 2) + &frame(10, 0.7, 2));
         let e = load_inputs(&[within], None).unwrap_err().to_string();
@@ -410,6 +523,70 @@ mod tests {
             "{e}"
         );
         let more = write("more.txt", frame(40, 0.5, 3));
-        assert_eq!(load_inputs(&[a, more], None).unwrap().snapshots.len(), 3);
+        let all = load_inputs(&[a, more], None).unwrap();
+        assert_eq!(all.snapshots.len(), 3);
+        assert!(
+            all.notes
+                .iter()
+                .any(|n| n.contains("more.txt differs from ")
+                    && n.ends_with("a.txt (2 grains against 3); they are analysed as one run")),
+            "{:?}",
+            all.notes
+        );
+    }
+
+    /// A run folder's full-precision snapshot is kept over a dump of the same state, whichever
+    /// comes first.
+    #[test]
+    fn the_full_precision_snapshot_is_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let dump = dir.path().join("d.txt");
+        std::fs::write(&dump, frame(20, 0.5, 2)).unwrap();
+        let mut exact = load_inputs(std::slice::from_ref(&dump), None)
+            .unwrap()
+            .snapshots
+            .remove(0);
+        exact.pos[0].x = 0.500_01;
+        let run = dir.path().join("run");
+        std::fs::create_dir(&run).unwrap();
+        crate::io::checkpoint::save(&run.join("snap.0000000020.bin"), &exact).unwrap();
+        for inputs in [[dump.clone(), run.clone()], [run.clone(), dump.clone()]] {
+            let all = load_inputs(&inputs, None).unwrap();
+            assert_eq!(all.snapshots.len(), 1);
+            assert_eq!(all.snapshots[0].pos[0].x, 0.500_01);
+            assert!(
+                all.notes
+                    .iter()
+                    .any(|n| n.contains("it is analysed once, from ")
+                        && n.contains("snap.0000000020.bin")),
+                "{:?}",
+                all.notes
+            );
+        }
+    }
+
+    /// Dump ids that the snapshot's 32-bit ids (id − 1) could not keep apart are refused.
+    #[test]
+    fn ids_the_snapshot_cannot_keep_apart_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let with_ids = |ids: [u64; 2]| {
+            let p = dir.path().join(format!("ids-{}-{}.txt", ids[0], ids[1]));
+            let text = frame(20, 0.5, 2)
+                .replace("\n1 1 ", &format!("\n{} 1 ", ids[0]))
+                .replace("\n2 1 ", &format!("\n{} 1 ", ids[1]));
+            std::fs::write(&p, text).unwrap();
+            load_inputs(&[p], None).map(|a| a.snapshots.len())
+        };
+        assert_eq!(with_ids([1, 2]).unwrap(), 1);
+        assert_eq!(with_ids([0, 2]).unwrap(), 1);
+        let e = with_ids([0, 1]).unwrap_err().to_string();
+        assert!(e.ends_with("timestep 20: atom ids 0 and 1 are both given; fivefold keeps ids from 1 (as LAMMPS numbers them) or from 0, not both"), "{e}");
+        let e = with_ids([1, (1 << 32) + 1]).unwrap_err().to_string();
+        assert!(
+            e.ends_with(
+                "timestep 20: atom id 4294967297 is beyond 2^32, the largest id fivefold keeps"
+            ),
+            "{e}"
+        );
     }
 }

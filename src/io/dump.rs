@@ -387,6 +387,14 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                     *c = Col::Ignore;
                 }
             }
+            // a repeat of a column left unread is left unchecked
+            for k in 0..map.len() {
+                if let Col::Again(first) = map[k]
+                    && matches!(map[first], Col::Ignore)
+                {
+                    map[k] = Col::Ignore;
+                }
+            }
         }
         let cap = n.min(1 << 20);
         f.ids.reserve(cap);

@@ -138,6 +138,15 @@ fn a_column_named_twice_is_read_once() {
     let fr = parse_dump("dump.txt", liggghts.as_bytes()).unwrap();
     assert_eq!(fr, parse_dump("dump.txt", SAMPLE.as_bytes()).unwrap());
     assert!(same_value("nan", "nan") && same_value("2", "2.0") && !same_value("1", "2"));
+    // a repeat of a column left unread (spins, forces) is left unchecked
+    let spins = "ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n1\nITEM: BOX BOUNDS pp pp pp\n0 1\n0 1\n0 1\n\
+                 ITEM: ATOMS id x y z radius omegax omegay omegaz omegax\n1 0.5 0.5 0.5 0.1 1 2 3 4\n";
+    assert!(parse("d", spins.as_bytes(), false).is_ok());
+    let e = parse("d", spins.as_bytes(), true).unwrap_err().to_string();
+    assert_eq!(
+        e,
+        "d:10: column 'omegax' is given twice and its values differ ('1' and '4')"
+    );
     let e = err(&liggghts.replace(" 0.3 2 2.0 7 ", " 0.3 2 1 7 "));
     assert_eq!(
         e,
