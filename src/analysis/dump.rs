@@ -24,6 +24,17 @@ use glam::DVec3;
 ///   per-sphere forces (zero when the dump has no force columns).
 /// - Time and dt are unknown (zero); the step is the dump's timestep.
 pub fn snapshot_from_dump(frame: &DumpFrame, material: &Material, roles: &TypeRoles) -> Snapshot {
+    snapshot_from_dump_numbered(frame, material, roles, 1)
+}
+
+/// [`snapshot_from_dump`] for a dump whose atoms are numbered from `first_id` (LAMMPS's 1, or
+/// 0): the snapshot's id of a dump's atom id is `id − first_id`.
+pub fn snapshot_from_dump_numbered(
+    frame: &DumpFrame,
+    material: &Material,
+    roles: &TypeRoles,
+    first_id: u64,
+) -> Snapshot {
     let n = frame.positions.len();
     let z = |k: usize| frame.positions[k][2];
     let zlo = (0..n).map(z).fold(f64::INFINITY, f64::min);
@@ -60,7 +71,7 @@ pub fn snapshot_from_dump(frame: &DumpFrame, material: &Material, roles: &TypeRo
         n_free,
         ids: order
             .iter()
-            .map(|&k| frame.ids[k].saturating_sub(1) as u32)
+            .map(|&k| frame.ids[k].saturating_sub(first_id) as u32)
             .collect(),
         body: order.iter().map(|&k| group(k)).collect(),
         pos: order

@@ -91,7 +91,8 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
             continue;
         };
         let (a, b) = (first_src.file.display(), src.file.display());
-        if let Err(why) = same_spheres(first, &s) {
+        if let Err((id, what)) = same_spheres(first, &s) {
+            let why = id.map_or(what.clone(), |id| format!("{} {what}", src.name(id)));
             anyhow::bail!(
                 "{}",
                 if first_src.file == src.file {
@@ -136,6 +137,19 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
 struct Source {
     file: PathBuf,
     exact: bool,
+    /// a dump's first atom id (a snapshot's id is the dump's id minus it); 0 for a snapshot
+    first_id: u64,
+}
+
+impl Source {
+    /// How a person finds the sphere of snapshot id `id` in this source.
+    fn name(&self, id: u32) -> String {
+        if self.exact {
+            format!("sphere id {id}")
+        } else {
+            format!("atom id {}", u64::from(id) + self.first_id)
+        }
+    }
 }
 
 /// Whether two snapshots of one step hold the same spheres at the same places, matched by id
@@ -143,47 +157,51 @@ struct Source {
 /// diameters and 1e-5 of its value (minimum image), and radii within 1e-5 of each other. A
 /// dump's text (LAMMPS's `%g`, six digits) rounds a coordinate by at most 5e-6 of its value,
 /// and two different runs at one step differ far more. `Err` says what differs first.
-fn same_spheres(a: &Snapshot, b: &Snapshot) -> Result<(), String> {
+fn same_spheres(a: &Snapshot, b: &Snapshot) -> Result<(), (Option<u32>, String)> {
     if a.len() != b.len() {
-        return Err(format!("{} spheres against {}", a.len(), b.len()));
+        return Err((None, format!("{} spheres against {}", a.len(), b.len())));
     }
     let d_mean = if a.is_empty() {
         0.0
     } else {
         2.0 * a.radius.iter().sum::<f64>() / a.len() as f64
     };
-    // a radius that is not a number leaves only exact agreement
     let abs_tol = if d_mean.is_finite() {
         1e-3 * d_mean
     } else {
         0.0
     };
-    let close = |x: f64, y: f64, d: f64, rel: f64| {
-        x.to_bits() == y.to_bits() || d.abs() <= abs_tol.max(rel * x.abs().max(y.abs()))
+    // values that are not finite (and a radius that is not) leave only exact agreement
+    let close = |x: f64, y: f64, d: f64, tol: f64| {
+        x.to_bits() == y.to_bits() || (x.is_finite() && y.is_finite() && d.abs() <= tol)
     };
     let at: std::collections::HashMap<u32, usize> =
         a.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
     if at.len() != a.len() {
-        return Err("an id is repeated, so spheres cannot be matched".into());
+        return Err((
+            None,
+            "an id is repeated, so spheres cannot be matched".into(),
+        ));
     }
-    for (kb, id) in b.ids.iter().enumerate() {
-        let Some(&ka) = at.get(id) else {
-            return Err(format!("sphere id {id} is in one only"));
+    for (kb, &id) in b.ids.iter().enumerate() {
+        let Some(&ka) = at.get(&id) else {
+            return Err((Some(id), "is in one only".into()));
         };
         let (pa, pb) = (a.pos[ka], b.pos[kb]);
         let delta = a.domain.delta(pa, pb);
-        let placed = (0..3).all(|k| close(pa[k], pb[k], delta[k], 1e-5));
+        let placed = (0..3).all(|k| {
+            let tol = abs_tol.max(1e-5 * pa[k].abs().max(pb[k].abs()));
+            close(pa[k], pb[k], delta[k], tol)
+        });
         if !placed {
-            return Err(format!(
-                "sphere id {id} lies {:.3e} m from its place in the other",
-                delta.length()
+            return Err((
+                Some(id),
+                format!("lies {:.3e} m from its place in the other", delta.length()),
             ));
         }
         let (ra, rb) = (a.radius[ka], b.radius[kb]);
-        if !(ra.to_bits() == rb.to_bits() || (ra - rb).abs() <= 1e-5 * ra.abs()) {
-            return Err(format!(
-                "sphere id {id} has radius {ra:e} m against {rb:e} m"
-            ));
+        if !close(ra, rb, ra - rb, 1e-5 * ra.abs()) {
+            return Err((Some(id), format!("has radius {ra:e} m against {rb:e} m")));
         }
     }
     Ok(())
@@ -204,7 +222,10 @@ fn note_differences(all: &mut Inputs, firsts: &[(PathBuf, usize)]) {
         }
         for (k, axis) in ["x", "y", "z"].iter().enumerate() {
             let (la, lb) = (s.domain.length()[k], t.domain.length()[k]);
-            if (s.domain.periodic[k] || t.domain.periodic[k]) && la != lb {
+            let (pa, pb) = (s.domain.periodic[k], t.domain.periodic[k]);
+            if pa != pb {
+                differs.push(format!("{axis} periodic in one only"));
+            } else if pa && la != lb {
                 differs.push(format!(
                     "a periodic length in {axis} of {la} m against {lb} m"
                 ));
@@ -256,37 +277,39 @@ fn add_dump_frames(
         input.parent()
     };
     let (material, source) = dump_material(dir)?;
+    // LAMMPS numbers atoms from 1; a dump numbered from 0 keeps its ids as they are
+    let first_id = u64::from(!frames.iter().any(|f| f.ids.contains(&0)));
+    if first_id == 0 {
+        all.notes.push(format!(
+            "{}: atom ids start from 0, so they are kept as they are (LAMMPS numbers from 1, and fivefold's snapshot ids are its atom ids minus 1)",
+            input.display()
+        ));
+    }
     for (f, file) in frames.iter().zip(files) {
-        check_ids(file, f)?;
-        let s = super::snapshot_from_dump(f, &material, &roles);
+        check_ids(file, f, first_id)?;
+        let s = super::dump::snapshot_from_dump_numbered(f, &material, &roles, first_id);
         check_images(input, &s)?;
         all.snapshots.push(s);
         sources.push(Source {
             file: file.clone(),
             exact: false,
+            first_id,
         });
     }
     all.roles.push((input.to_path_buf(), roles, source));
     Ok(())
 }
 
-/// Refuses atom ids that a snapshot's 32-bit ids (the dump's id − 1) cannot keep apart: ids
-/// beyond 2^32, and id 0 beside id 1 (LAMMPS numbers atoms from 1).
-fn check_ids(file: &Path, f: &DumpFrame) -> anyhow::Result<()> {
-    let big = f.ids.iter().find(|&&id| id > 1 << 32);
-    if let Some(id) = big {
+/// Refuses atom ids that a snapshot's 32-bit ids (the dump's id − `first_id`) cannot hold.
+fn check_ids(file: &Path, f: &DumpFrame, first_id: u64) -> anyhow::Result<()> {
+    let last = u64::from(u32::MAX) + first_id;
+    if let Some(id) = f.ids.iter().find(|&&id| id > last) {
         anyhow::bail!(
-            "{}: timestep {}: atom id {id} is beyond 2^32, the largest id fivefold keeps",
+            "{}: timestep {}: atom id {id} is beyond {last}, the largest id fivefold keeps",
             file.display(),
             f.timestep
         );
     }
-    anyhow::ensure!(
-        !(f.ids.contains(&0) && f.ids.contains(&1)),
-        "{}: timestep {}: atom ids 0 and 1 are both given; fivefold keeps ids from 1 (as LAMMPS numbers them) or from 0, not both",
-        file.display(),
-        f.timestep
-    );
     Ok(())
 }
 
@@ -374,6 +397,7 @@ fn read_run_folder(
         sources.push(Source {
             file: f,
             exact: true,
+            first_id: 0,
         });
     }
     let ts = input.join("timeseries.csv");
@@ -499,7 +523,7 @@ mod tests {
         assert!(
             e.starts_with("step 20 is given twice with different spheres (")
                 && e.contains("a.txt and ")
-                && e.contains("other.txt: sphere id 0 lies 2.000e-4 m from its place in the other): snapshots of different runs"),
+                && e.contains("other.txt: atom id 1 lies 2.000e-4 m from its place in the other): snapshots of different runs"),
             "{e}"
         );
         // far from 0, six digits round by more than 1e-3 diameters: 1e-5 of the value counts
@@ -565,9 +589,10 @@ mod tests {
         }
     }
 
-    /// Dump ids that the snapshot's 32-bit ids (id − 1) could not keep apart are refused.
+    /// A dump numbered from 0 keeps its ids (with a line), one numbered from 1 (LAMMPS) takes
+    /// id − 1, and ids a 32-bit snapshot id cannot hold are refused.
     #[test]
-    fn ids_the_snapshot_cannot_keep_apart_are_refused() {
+    fn dump_ids_from_0_or_1_are_kept_apart() {
         let dir = tempfile::tempdir().unwrap();
         let with_ids = |ids: [u64; 2]| {
             let p = dir.path().join(format!("ids-{}-{}.txt", ids[0], ids[1]));
@@ -575,18 +600,46 @@ mod tests {
                 .replace("\n1 1 ", &format!("\n{} 1 ", ids[0]))
                 .replace("\n2 1 ", &format!("\n{} 1 ", ids[1]));
             std::fs::write(&p, text).unwrap();
-            load_inputs(&[p], None).map(|a| a.snapshots.len())
+            load_inputs(&[p], None).map(|a| {
+                let mut ids = a.snapshots[0].ids.clone();
+                ids.sort_unstable();
+                (ids, a.notes)
+            })
         };
-        assert_eq!(with_ids([1, 2]).unwrap(), 1);
-        assert_eq!(with_ids([0, 2]).unwrap(), 1);
-        let e = with_ids([0, 1]).unwrap_err().to_string();
-        assert!(e.ends_with("timestep 20: atom ids 0 and 1 are both given; fivefold keeps ids from 1 (as LAMMPS numbers them) or from 0, not both"), "{e}");
+        let (ids, notes) = with_ids([1, 2]).unwrap();
+        assert_eq!((ids, notes.len()), (vec![0, 1], 0));
+        let (ids, notes) = with_ids([0, 1]).unwrap();
+        assert_eq!(ids, [0, 1]);
+        assert!(notes[0].ends_with("atom ids start from 0, so they are kept as they are (LAMMPS numbers from 1, and fivefold's snapshot ids are its atom ids minus 1)"), "{notes:?}");
+        assert_eq!(with_ids([1, 1 << 32]).unwrap().0, [0, u32::MAX]);
         let e = with_ids([1, (1 << 32) + 1]).unwrap_err().to_string();
+        assert!(e.ends_with("timestep 20: atom id 4294967297 is beyond 4294967296, the largest id fivefold keeps"), "{e}");
+        let e = with_ids([0, 1 << 32]).unwrap_err().to_string();
         assert!(
-            e.ends_with(
-                "timestep 20: atom id 4294967297 is beyond 2^32, the largest id fivefold keeps"
-            ),
+            e.ends_with("atom id 4294967296 is beyond 4294967295, the largest id fivefold keeps"),
             "{e}"
         );
+    }
+
+    /// A coordinate that is not finite matches only itself.
+    #[test]
+    fn a_coordinate_that_is_not_finite_matches_only_itself() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, x: &str| {
+            let p = dir.path().join(name);
+            std::fs::write(
+                &p,
+                frame(20, 0.5, 2).replacen("0.5 0.1 ", &format!("{x} 0.1 "), 1),
+            )
+            .unwrap();
+            p
+        };
+        let (finite, inf) = (write("p.txt", "0.5"), write("q.txt", "inf"));
+        for inputs in [[finite.clone(), inf.clone()], [inf.clone(), finite.clone()]] {
+            let e = load_inputs(&inputs, None).unwrap_err().to_string();
+            assert!(e.contains("atom id 1 lies "), "{e}");
+        }
+        let again = write("r.txt", "inf");
+        assert_eq!(load_inputs(&[inf, again], None).unwrap().snapshots.len(), 1);
     }
 }
