@@ -77,6 +77,7 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
             firsts.push((input.clone(), before));
         }
     }
+    one_numbering(&mut all, &mut sources)?;
     note_differences(&mut all, &firsts);
     let mut pairs: Vec<(Snapshot, Source)> = std::mem::take(&mut all.snapshots)
         .into_iter()
@@ -207,6 +208,43 @@ fn same_spheres(a: &Snapshot, b: &Snapshot) -> Result<(), (Option<u32>, String)>
     Ok(())
 }
 
+/// Gives every dump input one numbering: when any of them holds atom id 0, all of them keep
+/// their ids as they are (a run's later dump, after atom 0 left, would otherwise be read as
+/// numbered from 1 and its ids shifted by one against the earlier ones).
+fn one_numbering(all: &mut Inputs, sources: &mut [Source]) -> anyhow::Result<()> {
+    let mut from_zero: Vec<String> = sources
+        .iter()
+        .filter(|s| !s.exact && s.first_id == 0)
+        .map(|s| s.file.display().to_string())
+        .collect();
+    if from_zero.is_empty() {
+        return Ok(());
+    }
+    from_zero.dedup();
+    for (snap, src) in all.snapshots.iter_mut().zip(sources.iter_mut()) {
+        if src.exact || src.first_id == 0 {
+            continue;
+        }
+        for id in &mut snap.ids {
+            *id = id.checked_add(1).ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{}: timestep {}: atom id {} is beyond {}, the largest id fivefold keeps when another dump numbers atoms from 0",
+                    src.file.display(),
+                    snap.step,
+                    u64::from(*id) + 1,
+                    u32::MAX
+                )
+            })?;
+        }
+        src.first_id = 0;
+    }
+    all.notes.push(format!(
+        "atom ids start from 0 in {}, so every dump's ids are kept as they are (LAMMPS numbers from 1, and fivefold's snapshot ids are its atom ids minus 1)",
+        from_zero.join(", ")
+    ));
+    Ok(())
+}
+
 /// Notes where an input's first snapshot differs from the first input's in grain count,
 /// periodic lengths or material: such inputs are read as one run, which the note lets a reader
 /// question (atoms may leave a run, and a dump's material is assumed).
@@ -277,14 +315,9 @@ fn add_dump_frames(
         input.parent()
     };
     let (material, source) = dump_material(dir)?;
-    // LAMMPS numbers atoms from 1; a dump numbered from 0 keeps its ids as they are
+    // LAMMPS numbers atoms from 1; a dump numbered from 0 keeps its ids as they are (and
+    // `load_inputs` makes every dump input of a run follow one numbering)
     let first_id = u64::from(!frames.iter().any(|f| f.ids.contains(&0)));
-    if first_id == 0 {
-        all.notes.push(format!(
-            "{}: atom ids start from 0, so they are kept as they are (LAMMPS numbers from 1, and fivefold's snapshot ids are its atom ids minus 1)",
-            input.display()
-        ));
-    }
     for (f, file) in frames.iter().zip(files) {
         check_ids(file, f, first_id)?;
         let s = super::dump::snapshot_from_dump_numbered(f, &material, &roles, first_id);
@@ -610,7 +643,7 @@ mod tests {
         assert_eq!((ids, notes.len()), (vec![0, 1], 0));
         let (ids, notes) = with_ids([0, 1]).unwrap();
         assert_eq!(ids, [0, 1]);
-        assert!(notes[0].ends_with("atom ids start from 0, so they are kept as they are (LAMMPS numbers from 1, and fivefold's snapshot ids are its atom ids minus 1)"), "{notes:?}");
+        assert!(notes[0].starts_with("atom ids start from 0 in ") && notes[0].ends_with("ids-0-1.txt, so every dump's ids are kept as they are (LAMMPS numbers from 1, and fivefold's snapshot ids are its atom ids minus 1)"), "{notes:?}");
         assert_eq!(with_ids([1, 1 << 32]).unwrap().0, [0, u32::MAX]);
         let e = with_ids([1, (1 << 32) + 1]).unwrap_err().to_string();
         assert!(e.ends_with("timestep 20: atom id 4294967297 is beyond 4294967296, the largest id fivefold keeps"), "{e}");
@@ -619,6 +652,35 @@ mod tests {
             e.ends_with("atom id 4294967296 is beyond 4294967295, the largest id fivefold keeps"),
             "{e}"
         );
+    }
+
+    /// One numbering for all dump inputs of a run: a later dump without atom 0 (it left the
+    /// box) keeps its ids as the earlier one numbered from 0 does, so the same atom keeps its
+    /// snapshot id, and its exact repeat is read once.
+    #[test]
+    fn dump_inputs_of_one_run_share_a_numbering() {
+        let dir = tempfile::tempdir().unwrap();
+        let three = frame(0, 0.5, 3)
+            .replace("\n1 1 ", "\n0 1 ")
+            .replace("\n2 1 ", "\n1 1 ")
+            .replace("\n3 1 ", "\n2 1 ");
+        let later = frame(1000, 0.5, 2);
+        let a = dir.path().join("a.txt");
+        std::fs::write(&a, three + &later).unwrap();
+        let b = dir.path().join("b.txt");
+        std::fs::write(&b, &later).unwrap();
+        for inputs in [vec![a.clone(), b.clone()], vec![b.clone(), a.clone()]] {
+            let all = load_inputs(&inputs, None).unwrap();
+            assert_eq!(all.snapshots.len(), 2);
+            let mut ids = all.snapshots[1].ids.clone();
+            ids.sort_unstable();
+            assert_eq!(ids, [1, 2]);
+            assert!(
+                all.notes
+                    .iter()
+                    .any(|n| n.starts_with("atom ids start from 0 in "))
+            );
+        }
     }
 
     /// A coordinate that is not finite matches only itself.
