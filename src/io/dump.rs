@@ -18,7 +18,8 @@
 //! are required, `type`, `vx vy vz`, `omegax omegay omegaz`, `fx fy fz` are
 //! optional, unknown columns are ignored. A column named twice (LIGGGHTS's `id type type`)
 //! is read once, and every line must give it the same value twice. A box flag `pp` (or `p`) marks a
-//! periodic axis; anything else (`ff`, `fs`, `mm`, …, or no flag) is bounded. Triclinic boxes are rejected.
+//! periodic axis; `ff`, `fs`, `mm`, … (letters of f, s, m) or no flag a bounded one; any
+//! other flag is refused. Triclinic boxes are rejected.
 //! Every error names the file, the line and the reason; no input panics.
 
 use rayon::prelude::*;
@@ -289,6 +290,20 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
             f.periodic[a] = flags
                 .get(a)
                 .is_some_and(|w| !w.is_empty() && w.bytes().all(|c| c == b'p'));
+            // LAMMPS writes p (periodic at both ends) or two of f, s, m (bounded)
+            if let Some(w) = flags
+                .get(a)
+                .filter(|w| !(f.periodic[a] || w.bytes().all(|c| matches!(c, b'f' | b's' | b'm'))))
+            {
+                return Err(self.err(
+                    ln,
+                    format!(
+                        "box flag '{}' of {} is neither periodic (pp) nor bounded (f, s, m at each end)",
+                        short(w),
+                        ["x", "y", "z"][a]
+                    ),
+                ));
+            }
         }
         for a in 0..3 {
             let (ln, l) = self.next("box bounds")?;

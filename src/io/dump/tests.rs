@@ -18,7 +18,7 @@ ITEM: TIMESTEP
 2000
 ITEM: NUMBER OF ATOMS
 1
-ITEM: BOX BOUNDS fm pp pf
+ITEM: BOX BOUNDS fm pp fs
 0 1
 0 1
 0 1
@@ -92,6 +92,16 @@ fn error_messages() {
     );
     let e = err(&SAMPLE.replace("2.5 0.5", "2.5x 0.5"));
     assert_eq!(e, "dump.txt:12: cannot parse coordinate '2.5x'");
+    let e = err(&SAMPLE.replace("fm pp fs", "fm pp pf"));
+    assert_eq!(
+        e,
+        "dump.txt:17: box flag 'pf' of z is neither periodic (pp) nor bounded (f, s, m at each end)"
+    );
+    let e = err(&SAMPLE.replace("pp pp ff", "pp qq ff"));
+    assert!(
+        e.starts_with("dump.txt:5: box flag 'qq' of y is neither"),
+        "{e}"
+    );
     let e = err(&SAMPLE.replace("pp pp ff", "pp pp ff xy xz yz"));
     assert_eq!(e, "dump.txt:5: triclinic boxes are not supported");
     let e = err(&SAMPLE.replace("0 20\n", "0 20 0.5\n"));
