@@ -70,6 +70,8 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
             read_run_folder(input, walls, &mut all, &mut sources)?;
         } else {
             let frames = crate::io::dump::read_dump(input)?;
+            all.notes
+                .extend(crate::io::dump::flagless_note(input, &frames));
             let files = vec![input.clone(); frames.len()];
             add_dump_frames(input, &frames, &files, walls, &mut all, &mut sources)?;
         }
@@ -413,11 +415,9 @@ fn read_run_folder(
         );
         let mut read = Vec::new();
         for d in &dumps {
-            read.extend(
-                crate::io::dump::read_dump(d)?
-                    .into_iter()
-                    .map(|f| (f, d.clone())),
-            );
+            let frames = crate::io::dump::read_dump(d)?;
+            all.notes.extend(crate::io::dump::flagless_note(d, &frames));
+            read.extend(frames.into_iter().map(|f| (f, d.clone())));
         }
         // a step in two dumps is kept once or refused by `load_inputs`
         read.sort_by_key(|(f, _)| f.timestep);

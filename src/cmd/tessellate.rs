@@ -63,6 +63,9 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
     if frames.is_empty() {
         bail!("{}: no frames", a.dump.display());
     }
+    if let Some(note) = crate::io::dump::flagless_note(&a.dump, &frames) {
+        println!("{note}");
+    }
     // One cells.<timestep>.csv a frame. A restart with `dump_modify append yes` writes its
     // first frame again: an identical repeat is tessellated once, a different one refused.
     // timestep → (its place among the kept frames, its frame number in the file)

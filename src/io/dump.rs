@@ -34,6 +34,9 @@ pub struct DumpFrame {
     pub lo: [f64; 3],
     pub hi: [f64; 3],
     pub periodic: [bool; 3],
+    /// Whether `ITEM: BOX BOUNDS` named the boundary flags (older dumps give none, and every
+    /// axis is then read as bounded; see [`flagless_note`]).
+    pub box_flags: bool,
     pub ids: Vec<u64>,
     /// Atom types (1 when the dump has no `type` column).
     pub types: Vec<u32>,
@@ -71,6 +74,20 @@ impl fmt::Display for DumpError {
 }
 
 impl std::error::Error for DumpError {}
+
+/// A line for the command to print when frames of `file` gave no boundary flags, so that every
+/// axis was read as bounded; `None` when every frame named its flags.
+pub fn flagless_note(file: &Path, frames: &[DumpFrame]) -> Option<String> {
+    let flagless: Vec<&DumpFrame> = frames.iter().filter(|f| !f.box_flags).collect();
+    let first = flagless.first()?;
+    Some(format!(
+        "{}: `ITEM: BOX BOUNDS` names no boundary flags in {} of {} frames (the first at timestep {}); their axes are read as bounded (not periodic)",
+        file.display(),
+        flagless.len(),
+        frames.len(),
+        first.timestep
+    ))
+}
 
 /// Whether the file is a LAMMPS text dump (starts with `ITEM:`).
 pub fn is_dump(path: &Path) -> bool {
@@ -283,6 +300,7 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
             .ok_or_else(|| self.err(ln, format!("number of atoms {n} is too large")))?;
         let (ln, flags) = self.item("BOX BOUNDS")?;
         let flags: Vec<&str> = flags.split_whitespace().collect();
+        f.box_flags = !flags.is_empty();
         if flags.iter().any(|w| matches!(*w, "xy" | "xz" | "yz")) {
             return Err(self.err(ln, "triclinic boxes are not supported"));
         }

@@ -174,6 +174,27 @@ fn a_column_named_twice_is_read_once() {
     );
 }
 
+/// A `BOX BOUNDS` line without flags (older dumps) reads every axis as bounded, and the
+/// note says so, counting the frames.
+#[test]
+fn missing_box_flags_are_read_as_bounded_and_said() {
+    let fr = parse_dump(
+        "d",
+        SAMPLE
+            .replace("BOX BOUNDS pp pp ff", "BOX BOUNDS")
+            .as_bytes(),
+    )
+    .unwrap();
+    assert_eq!((fr[0].periodic, fr[0].box_flags), ([false; 3], false));
+    assert!(fr[1].box_flags);
+    assert_eq!(
+        flagless_note(Path::new("d.txt"), &fr).unwrap(),
+        "d.txt: `ITEM: BOX BOUNDS` names no boundary flags in 1 of 2 frames (the first at timestep 1000); their axes are read as bounded (not periodic)"
+    );
+    let fr = parse_dump("d", SAMPLE.as_bytes()).unwrap();
+    assert_eq!(flagless_note(Path::new("d.txt"), &fr), None);
+}
+
 #[test]
 fn round_trip() {
     let mut f = parse_dump("d", SAMPLE.as_bytes()).unwrap().remove(0);
