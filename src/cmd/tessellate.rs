@@ -77,7 +77,13 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
             kept.push(f);
             continue;
         };
-        if kept[at] != f {
+        // a restart may write its header with flags where the first had none
+        let same = kept[at]
+            == DumpFrame {
+                box_flags: kept[at].box_flags,
+                ..f.clone()
+            };
+        if !same {
             bail!(
                 "{}: timestep {} stands in frames {} and {} (counting from 1) with different atoms, and each frame writes cells.<timestep>.csv; remove one of them",
                 a.dump.display(),

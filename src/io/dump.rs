@@ -301,8 +301,21 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         let (ln, flags) = self.item("BOX BOUNDS")?;
         let flags: Vec<&str> = flags.split_whitespace().collect();
         f.box_flags = !flags.is_empty();
-        if flags.iter().any(|w| matches!(*w, "xy" | "xz" | "yz")) {
+        // restricted (`xy xz yz`) and general (`abc origin`) triclinic headers
+        if flags
+            .iter()
+            .any(|w| matches!(*w, "xy" | "xz" | "yz" | "abc" | "origin"))
+        {
             return Err(self.err(ln, "triclinic boxes are not supported"));
+        }
+        if f.box_flags && flags.len() != 3 {
+            return Err(self.err(
+                ln,
+                format!(
+                    "expected 3 box flags (one an axis) or none, found {}",
+                    flags.len()
+                ),
+            ));
         }
         for a in 0..3 {
             f.periodic[a] = flags
@@ -585,7 +598,8 @@ fn parse_f64(s: &str) -> Option<f64> {
     s.trim().parse().ok()
 }
 
-/// Write one frame as
+/// Write one frame (boundary flags always written: a frame read without them comes back
+/// with `box_flags` set) as
 /// `ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz fx fy fz`
 /// (missing vectors are written as zeros). Numbers use Rust's shortest
 /// round-trip formatting, so reading back gives bit-identical values.

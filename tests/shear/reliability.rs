@@ -330,11 +330,19 @@ fn tessellate_refuses_a_repeated_timestep_before_writing() {
         "{e}"
     );
     assert!(!out.join("cells.5.csv").exists());
-    // the frame twice, the same both times, is tessellated once: one row in the summary
-    let again = dir.path().join("again.txt");
-    std::fs::write(&again, format!("{frame}{frame}")).unwrap();
-    fivefold::cmd::tessellate::run(&args(again)).unwrap();
-    assert!(out.join("cells.5.csv").exists());
-    let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
-    assert_eq!(summary.lines().count(), 2, "{summary}");
+    // the frame twice, the same both times (once without its box flags, which read the same
+    // for this box's ff z), is tessellated once: one row in the summary
+    let bounded = frame.replace("BOX BOUNDS pp pp ff", "BOX BOUNDS ff ff ff");
+    let flagless = frame.replace("BOX BOUNDS pp pp ff", "BOX BOUNDS");
+    for (name, first, second) in [
+        ("again.txt", frame, frame),
+        ("flagless.txt", flagless.as_str(), bounded.as_str()),
+    ] {
+        let again = dir.path().join(name);
+        std::fs::write(&again, format!("{first}{second}")).unwrap();
+        fivefold::cmd::tessellate::run(&args(again)).unwrap();
+        assert!(out.join("cells.5.csv").exists());
+        let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();
+        assert_eq!(summary.lines().count(), 2, "{summary}");
+    }
 }

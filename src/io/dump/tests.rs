@@ -97,6 +97,15 @@ fn error_messages() {
         e,
         "dump.txt:17: box flag 'pf' of z is neither periodic (pp) nor bounded (f, s, m at each end)"
     );
+    for flags in ["pp pp", "pp pp ff qq"] {
+        let e = err(&SAMPLE.replace("pp pp ff", flags));
+        assert!(
+            e.starts_with("dump.txt:5: expected 3 box flags (one an axis) or none, found "),
+            "{e}"
+        );
+    }
+    let e = err(&SAMPLE.replace("pp pp ff", "abc origin pp pp ff"));
+    assert_eq!(e, "dump.txt:5: triclinic boxes are not supported");
     let e = err(&SAMPLE.replace("pp pp ff", "pp qq ff"));
     assert!(
         e.starts_with("dump.txt:5: box flag 'qq' of y is neither"),
