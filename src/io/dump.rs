@@ -14,7 +14,8 @@
 //! 1 1 0.5 0.5 0.5 0.1 0 0 0
 //! 2 1 1.5 0.5 0.5 0.1 0 0 0
 //! ```
-//! Columns may come in any order; `id x y z` and `radius` (or `diameter`)
+//! `ITEM: UNITS` and `ITEM: TIME` blocks before a timestep (`dump_modify units yes`,
+//! `time yes`) are read past. Columns may come in any order; `id x y z` and `radius` (or `diameter`)
 //! are required, `type`, `vx vy vz`, `omegax omegay omegaz`, `fx fy fz` are
 //! optional, unknown columns are ignored. A column named twice (LIGGGHTS's `id type type`)
 //! is read once, and every line must give it the same value twice. A box flag `pp` (or `p`) marks a
@@ -191,12 +192,38 @@ fn frame_bounds(text: &str) -> Vec<usize> {
         let start = memchr::memrchr(b'\n', &bytes[..hit]).map_or(0, |k| k + 1);
         let end = memchr::memchr(b'\n', &bytes[hit..]).map_or(bytes.len(), |k| hit + k);
         examined_to = end;
-        if start > 0 && is_timestep_header(&text[start..end]) {
-            bounds.push(start);
+        if is_timestep_header(&text[start..end]) {
+            // the frame begins at its `ITEM: UNITS` / `ITEM: TIME` blocks, if any
+            let start = header_blocks_before(text, start);
+            if start > 0 {
+                bounds.push(start);
+            }
         }
     }
     bounds.push(text.len());
     bounds
+}
+
+/// Where the `ITEM: UNITS` and `ITEM: TIME` blocks (a header and its value line, written by
+/// `dump_modify units yes` / `time yes`) just before byte `at` begin; `at` if there are none.
+fn header_blocks_before(text: &str, mut at: usize) -> usize {
+    let bytes = text.as_bytes();
+    // start of the line that ends just before `end` (a line start)
+    let line_before = |end: usize| -> Option<usize> {
+        (end > 0).then(|| memchr::memrchr(b'\n', &bytes[..end - 1]).map_or(0, |k| k + 1))
+    };
+    while let Some(value) = line_before(at)
+        && let Some(header) = line_before(value)
+        && is_optional_block(text[header..value].trim())
+    {
+        at = header;
+    }
+    at
+}
+
+/// Whether `l` (trimmed) is the header of a block that may precede `ITEM: TIMESTEP`.
+fn is_optional_block(l: &str) -> bool {
+    item_rest(l, "UNITS") == Some("") || item_rest(l, "TIME") == Some("")
 }
 
 /// Whether the parser reads `line` as the header `ITEM: TIMESTEP`.
@@ -286,6 +313,16 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
 
     fn frame(&mut self) -> Result<DumpFrame, DumpError> {
         let mut f = DumpFrame::default();
+        // `dump_modify units yes` / `time yes` put these before the timestep; read past them
+        while let Some(&(_, l)) = self.lines.peek()
+            && is_optional_block(l.trim())
+        {
+            let (_, header) = self.next("an item")?;
+            let (ln, value) = self.next(&format!("the value of '{header}'"))?;
+            if header.ends_with("TIME") && parse_f64(value).is_none() {
+                return Err(self.err(ln, format!("cannot parse time '{}'", short(value))));
+            }
+        }
         self.item("TIMESTEP")?;
         let (ln, l) = self.next("the timestep")?;
         f.timestep = parse_num::<u64>(l)

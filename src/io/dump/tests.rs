@@ -204,6 +204,25 @@ fn missing_box_flags_are_read_as_bounded_and_said() {
     assert_eq!(flagless_note(Path::new("d.txt"), &fr), None);
 }
 
+/// `dump_modify units yes` and `time yes` blocks before a timestep are read past, and each
+/// frame's stretch for the parallel reading begins at them.
+#[test]
+fn units_and_time_blocks_are_read_past() {
+    let second = SAMPLE.find("ITEM: TIMESTEP\n2000").unwrap();
+    let text = format!(
+        "ITEM: UNITS\nsi\nITEM: TIME\n0.01\n{}ITEM: TIME\n0.02\n{}",
+        &SAMPLE[..second],
+        &SAMPLE[second..]
+    );
+    let plain = parse_dump("d", SAMPLE.as_bytes()).unwrap();
+    assert_eq!(parse_dump("d", text.as_bytes()).unwrap(), plain);
+    assert_eq!(parse_lines("d", &text, true).unwrap(), plain);
+    let at = text.find("ITEM: TIME\n0.02").unwrap();
+    assert_eq!(frame_bounds(&text), [0, at, text.len()]);
+    let e = err(&text.replace("0.02", "soon"));
+    assert!(e.ends_with(": cannot parse time 'soon'"), "{e}");
+}
+
 #[test]
 fn round_trip() {
     let mut f = parse_dump("d", SAMPLE.as_bytes()).unwrap().remove(0);
