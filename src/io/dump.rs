@@ -194,8 +194,9 @@ fn frame_bounds(text: &str) -> Vec<usize> {
         examined_to = end;
         if is_timestep_header(&text[start..end]) {
             // the frame begins at its `ITEM: UNITS` / `ITEM: TIME` blocks, if any
+            // (in increasing order: a malformed file can pair a block with a TIMESTEP line)
             let start = header_blocks_before(text, start);
-            if start > 0 {
+            if start > bounds.last().copied().unwrap_or(0) {
                 bounds.push(start);
             }
         }

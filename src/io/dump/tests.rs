@@ -221,6 +221,14 @@ fn units_and_time_blocks_are_read_past() {
     assert_eq!(frame_bounds(&text), [0, at, text.len()]);
     let e = err(&text.replace("0.02", "soon"));
     assert!(e.ends_with(": cannot parse time 'soon'"), "{e}");
+    // a block header before two TIMESTEP lines: the stretches still start in order
+    let odd = text.replace("ITEM: TIME\n0.02\n", "ITEM: UNITS\nITEM: TIMESTEP\n");
+    let b = frame_bounds(&odd);
+    assert!(b.windows(2).all(|w| w[0] < w[1]), "{b:?}");
+    assert_eq!(
+        parse_dump("d", odd.as_bytes()).map_err(|e| e.to_string()),
+        parse_lines("d", &odd, true).map_err(|e| e.to_string())
+    );
 }
 
 #[test]
