@@ -25,7 +25,6 @@
 
 use rayon::prelude::*;
 use std::fmt;
-use std::io::Write;
 use std::path::Path;
 
 /// One frame of a dump.
@@ -178,60 +177,6 @@ fn parse_lines(name: &str, text: &str, spins_forces: bool) -> Result<Vec<DumpFra
     Ok(frames)
 }
 
-/// Byte offsets where the stretches of frames begin: the start of the text, then every line
-/// after the first that the parser reads as `ITEM: TIMESTEP`, then the end of the text. Only
-/// lines holding `TIMESTEP` are looked at, each once, so the atom lines cost one SIMD scan.
-fn frame_bounds(text: &str) -> Vec<usize> {
-    let bytes = text.as_bytes();
-    let mut bounds = vec![0];
-    let mut examined_to = 0;
-    for hit in memchr::memmem::find_iter(bytes, b"TIMESTEP") {
-        if hit < examined_to {
-            continue;
-        }
-        let start = memchr::memrchr(b'\n', &bytes[..hit]).map_or(0, |k| k + 1);
-        let end = memchr::memchr(b'\n', &bytes[hit..]).map_or(bytes.len(), |k| hit + k);
-        examined_to = end;
-        if is_timestep_header(&text[start..end]) {
-            // the frame begins at its `ITEM: UNITS` / `ITEM: TIME` blocks, if any
-            // (in increasing order: a malformed file can pair a block with a TIMESTEP line)
-            let start = header_blocks_before(text, start);
-            if start > bounds.last().copied().unwrap_or(0) {
-                bounds.push(start);
-            }
-        }
-    }
-    bounds.push(text.len());
-    bounds
-}
-
-/// Where the `ITEM: UNITS` and `ITEM: TIME` blocks (a header and its value line, written by
-/// `dump_modify units yes` / `time yes`) just before byte `at` begin; `at` if there are none.
-fn header_blocks_before(text: &str, mut at: usize) -> usize {
-    let bytes = text.as_bytes();
-    // start of the line that ends just before `end` (a line start)
-    let line_before = |end: usize| -> Option<usize> {
-        (end > 0).then(|| memchr::memrchr(b'\n', &bytes[..end - 1]).map_or(0, |k| k + 1))
-    };
-    while let Some(value) = line_before(at)
-        && let Some(header) = line_before(value)
-        && is_optional_block(text[header..value].trim())
-    {
-        at = header;
-    }
-    at
-}
-
-/// Whether `l` (trimmed) is the header of a block that may precede `ITEM: TIMESTEP`.
-fn is_optional_block(l: &str) -> bool {
-    item_rest(l, "UNITS") == Some("") || item_rest(l, "TIME") == Some("")
-}
-
-/// Whether the parser reads `line` as the header `ITEM: TIMESTEP`.
-fn is_timestep_header(line: &str) -> bool {
-    is_item_header(line, "TIMESTEP")
-}
-
 /// Whether the parser reads `line` as the header `ITEM: want` (e.g. `BOX BOUNDS`), whatever
 /// follows it on the line.
 pub(crate) fn is_item_header(line: &str, want: &str) -> bool {
@@ -239,7 +184,7 @@ pub(crate) fn is_item_header(line: &str, want: &str) -> bool {
 }
 
 /// What follows `ITEM: want` on the trimmed line `l`, trimmed, if `l` is that header.
-fn item_rest<'a>(l: &'a str, want: &str) -> Option<&'a str> {
+pub(super) fn item_rest<'a>(l: &'a str, want: &str) -> Option<&'a str> {
     l.strip_prefix("ITEM:")
         .map(str::trim_start)
         .and_then(|r| r.strip_prefix(want))
@@ -636,79 +581,14 @@ fn parse_f64(s: &str) -> Option<f64> {
     s.trim().parse().ok()
 }
 
-/// Write one frame (boundary flags always written: a frame read without them comes back
-/// with `box_flags` set) as
-/// `ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz fx fy fz`
-/// (missing vectors are written as zeros). Numbers use Rust's shortest
-/// round-trip formatting, so reading back gives bit-identical values.
-pub fn write_dump(w: &mut impl Write, f: &DumpFrame) -> std::io::Result<()> {
-    let n = f.positions.len();
-    let bad = |what: &str| {
-        std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            format!("frame has {n} positions but a different number of {what}"),
-        )
-    };
-    if f.ids.len() != n || f.radii.len() != n {
-        return Err(bad("ids or radii"));
-    }
-    if !f.types.is_empty() && f.types.len() != n {
-        return Err(bad("types"));
-    }
-    for (o, what) in [
-        (&f.velocities, "velocities"),
-        (&f.omegas, "omegas"),
-        (&f.forces, "forces"),
-    ] {
-        if o.as_ref().is_some_and(|v| v.len() != n) {
-            return Err(bad(what));
-        }
-    }
-    let flag = |p: bool| if p { "pp" } else { "ff" };
-    writeln!(w, "ITEM: TIMESTEP\n{}", f.timestep)?;
-    writeln!(w, "ITEM: NUMBER OF ATOMS\n{n}")?;
-    writeln!(
-        w,
-        "ITEM: BOX BOUNDS {} {} {}",
-        flag(f.periodic[0]),
-        flag(f.periodic[1]),
-        flag(f.periodic[2])
-    )?;
-    for a in 0..3 {
-        writeln!(w, "{:?} {:?}", f.lo[a], f.hi[a])?;
-    }
-    writeln!(
-        w,
-        "ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz fx fy fz"
-    )?;
-    let zero = [0.0; 3];
-    for k in 0..n {
-        let p = f.positions[k];
-        let v = f.velocities.as_ref().map_or(zero, |v| v[k]);
-        let o = f.omegas.as_ref().map_or(zero, |v| v[k]);
-        let fo = f.forces.as_ref().map_or(zero, |v| v[k]);
-        writeln!(
-            w,
-            "{} {} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?} {:?}",
-            f.ids[k],
-            f.type_of(k),
-            p[0],
-            p[1],
-            p[2],
-            f.radii[k],
-            v[0],
-            v[1],
-            v[2],
-            o[0],
-            o[1],
-            o[2],
-            fo[0],
-            fo[1],
-            fo[2]
-        )?;
-    }
-    Ok(())
-}
+mod bounds;
+mod write;
+
+use bounds::frame_bounds;
+use bounds::is_optional_block;
+#[cfg(test)]
+use bounds::is_timestep_header;
+pub use write::write_dump;
 
 #[cfg(test)]
 mod tests;
