@@ -239,7 +239,6 @@ pub fn snapshot_strains(
     series: Option<&[SeriesRow]>,
 ) -> (Vec<f64>, StrainSource) {
     let plates = !snaps.is_empty() && plates_bottom_top(&snaps[0]).is_some();
-    let (inc, plate_source) = plate_increments(snaps);
     if let Some(rows) = series.filter(|r| !r.is_empty()) {
         let mut rows: Vec<&SeriesRow> = rows.iter().collect();
         rows.sort_by_key(|r| r.step);
@@ -262,7 +261,11 @@ pub fn snapshot_strains(
                     }
                 })
                 .collect();
+            if beyond == 0 {
+                return (g, StrainSource::Series);
+            }
             // snapshots are in step order, so the uncovered ones lie before and after
+            let (inc, _) = plate_increments(snaps);
             let first = covered.iter().position(|&c| c).unwrap_or(0);
             for k in (0..first).rev() {
                 g[k] = g[k + 1] - inc[k + 1];
@@ -272,17 +275,13 @@ pub fn snapshot_strains(
                     g[k] = g[k - 1] + inc[k];
                 }
             }
-            let source = if beyond == 0 {
-                StrainSource::Series
-            } else {
-                StrainSource::SeriesExtended { beyond }
-            };
-            return (g, source);
+            return (g, StrainSource::SeriesExtended { beyond });
         }
     }
     if !plates {
         return (vec![0.0; snaps.len()], StrainSource::None);
     }
+    let (inc, plate_source) = plate_increments(snaps);
     let mut g = vec![0.0; snaps.len()];
     for k in 1..snaps.len() {
         g[k] = g[k - 1] + inc[k];

@@ -346,8 +346,6 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         let names: Vec<&str> = cols.split_whitespace().collect();
         let mut map = Vec::with_capacity(names.len());
         let mut seen = [false; 16];
-        // a column named again (LIGGGHTS's tutorials write `id type type`) is checked, not read
-        let mut repeats = false;
         for (at, name) in names.iter().enumerate() {
             let c = match *name {
                 "id" => Col::Id,
@@ -383,7 +381,6 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
                     let Some(first) = names[..at].iter().position(|n| n == name) else {
                         return Err(self.err(ln, format!("duplicate column '{name}'")));
                     };
-                    repeats = true;
                     map.push(Col::Again(first));
                     continue;
                 }
@@ -435,6 +432,8 @@ impl<'a, I: Iterator<Item = (usize, &'a str)>> Parser<'a, I> {
         let mut fo = has_f.then(|| Vec::with_capacity(cap));
         // atom lines are consecutive: atom k stands on line first_line + k
         let mut first_line = 0;
+        // a column named again (LIGGGHTS's tutorials write `id type type`) is checked, not read
+        let repeats = map.iter().any(|c| matches!(c, Col::Again(_)));
         let mut line_toks: Vec<&str> = Vec::with_capacity(if repeats { map.len() } else { 0 });
         for k in 0..n {
             let (ln, l) = match self.lines.next() {

@@ -444,15 +444,15 @@ impl Scene {
         let ratio = hertz_max_overlap(harmonic(m, m), harmonic(r_min, r_min), e_eff, fall) / r_min;
         let limit = self.checks.max_overlap_ratio;
         if ratio > limit {
-            return Err(SceneError::Invalid {
-                file: file.to_string(),
-                key: "domain.gravity".into(),
-                reason: format!(
+            return Err(invalid(
+                file,
+                "domain.gravity",
+                format!(
                     "a grain falling across the box reaches {fall:.3e} m/s, and two of the smallest grains meeting at that speed would overlap by {:.0} % of their radius, beyond checks.max_overlap_ratio ({:.0} %): the material is too soft for this gravity; lower it, or set time.expected_speed to the impact speed you expect",
                     100.0 * ratio,
                     100.0 * limit
                 ),
-            });
+            ));
         }
         Ok(())
     }
