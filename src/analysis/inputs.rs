@@ -11,6 +11,7 @@ use crate::dem::Material;
 use crate::energy::{EnergyRow, read_energy};
 use crate::io::dump::DumpFrame;
 use crate::io::roles::{TypeRoles, decide_roles};
+use crate::io::same::{Spheres, same_spheres};
 use crate::observe::{SeriesRow, read_series};
 use crate::snapshot::Snapshot;
 use std::path::{Path, PathBuf};
@@ -105,7 +106,7 @@ fn one_per_step(
         };
         let (a, b) = (first_src.file.display(), src.file.display());
         let one_file = first_src.file == src.file;
-        if let Err((id, what)) = same_spheres(first, &s) {
+        if let Err((id, what)) = same_snapshot_spheres(first, &s) {
             let why = match id {
                 Some(id) => format!("{} {what}", src.name(id)),
                 None => what,
@@ -163,59 +164,22 @@ impl Source {
     }
 }
 
-/// Whether two snapshots of one step hold the same spheres at the same places, matched by id
-/// in any order: every id in both, each centre coordinate within the larger of 1e-3 mean
-/// diameters and 1e-5 of its value (minimum image), and radii within 1e-5 of each other. A
-/// dump's text (LAMMPS's `%g`, six digits) rounds a coordinate by at most 5e-6 of its value,
-/// and two different runs at one step differ far more. `Err` says what differs first.
-fn same_spheres(a: &Snapshot, b: &Snapshot) -> Result<(), (Option<u32>, String)> {
-    if a.len() != b.len() {
-        return Err((None, format!("{} spheres against {}", a.len(), b.len())));
-    }
-    let d_mean = if a.is_empty() {
-        0.0
-    } else {
-        2.0 * a.radius.iter().sum::<f64>() / a.len() as f64
-    };
-    let abs_tol = if d_mean.is_finite() {
-        1e-3 * d_mean
-    } else {
-        0.0
-    };
-    // values that are not finite (and a radius that is not) leave only exact agreement
-    let close = |x: f64, y: f64, d: f64, tol: f64| {
-        x.to_bits() == y.to_bits() || (x.is_finite() && y.is_finite() && d.abs() <= tol)
-    };
-    let at: std::collections::HashMap<u32, usize> =
-        a.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
-    if at.len() != a.len() {
-        return Err((
-            None,
-            "an id is repeated, so spheres cannot be matched".into(),
-        ));
-    }
-    for (kb, &id) in b.ids.iter().enumerate() {
-        let Some(&ka) = at.get(&id) else {
-            return Err((Some(id), "is in one only".into()));
-        };
-        let (pa, pb) = (a.pos[ka], b.pos[kb]);
-        let delta = a.domain.delta(pa, pb);
-        let placed = (0..3).all(|k| {
-            let tol = abs_tol.max(1e-5 * pa[k].abs().max(pb[k].abs()));
-            close(pa[k], pb[k], delta[k], tol)
-        });
-        if !placed {
-            return Err((
-                Some(id),
-                format!("lies {:.3e} m from its place in the other", delta.length()),
-            ));
-        }
-        let (ra, rb) = (a.radius[ka], b.radius[kb]);
-        if !close(ra, rb, ra - rb, 1e-5 * ra.abs()) {
-            return Err((Some(id), format!("has radius {ra:e} m against {rb:e} m")));
+/// Whether two snapshots of one step hold the same spheres ([`same_spheres`]'s rule, in the
+/// first one's box); `Err` names the first sphere that differs, by snapshot id.
+fn same_snapshot_spheres(a: &Snapshot, b: &Snapshot) -> Result<(), (Option<u32>, String)> {
+    let ids = |s: &Snapshot| s.ids.iter().map(|&id| u64::from(id)).collect::<Vec<_>>();
+    let (ids_a, ids_b) = (ids(a), ids(b));
+    fn spheres<'a>(s: &'a Snapshot, ids: &'a [u64]) -> Spheres<'a> {
+        Spheres {
+            ids,
+            pos: &s.pos,
+            radii: &s.radius,
+            kinds: None,
         }
     }
-    Ok(())
+    same_spheres(&a.domain, spheres(a, &ids_a), spheres(b, &ids_b))
+        // a snapshot id is a u32, and so is the id of a difference
+        .map_err(|d| (d.id.and_then(|id| u32::try_from(id).ok()), d.what))
 }
 
 /// Gives every dump input one numbering: when any of them holds atom id 0, all of them keep

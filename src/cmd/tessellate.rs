@@ -1,9 +1,12 @@
 //! `fivefold tessellate`: radical tessellation of a LAMMPS/LIGGGHTS text dump.
 
+use crate::dem::Domain;
 use crate::io::dump::DumpFrame;
 use crate::io::roles::{TypeRoles, decide_roles};
+use crate::io::same::{Difference, Spheres, same_box, same_spheres};
 use crate::tess::{Filters, TessInput, Tessellation, summarize, tessellate, write_cells_csv};
 use anyhow::{Context, Result, bail};
+use glam::DVec3;
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
@@ -67,7 +70,8 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
         println!("{note}");
     }
     // One cells.<timestep>.csv a frame. A restart with `dump_modify append yes` writes its
-    // first frame again: an identical repeat is tessellated once, a different one refused.
+    // first frame again (its atoms perhaps in another order): a repeat is tessellated once, a
+    // different frame refused.
     // timestep → (its place among the kept frames, its frame number in the file)
     let mut seen = std::collections::BTreeMap::new();
     let mut kept: Vec<DumpFrame> = Vec::with_capacity(frames.len());
@@ -77,23 +81,30 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
             kept.push(f);
             continue;
         };
+        if let Err(d) = same_frame(&kept[at], &f) {
+            let atom = d.id.map_or(String::new(), |id| format!("atom id {id} "));
+            bail!(
+                "{}: timestep {} stands in frames {} and {} (counting from 1), and they differ: {atom}{}. Each frame writes cells.<timestep>.csv; remove one of them",
+                a.dump.display(),
+                f.timestep,
+                first + 1,
+                k + 1,
+                d.what
+            );
+        }
         // a restart may write its header with flags where the first had none
-        let same = kept[at]
+        let exact = kept[at]
             == DumpFrame {
                 box_flags: kept[at].box_flags,
                 ..f.clone()
             };
-        if !same {
-            bail!(
-                "{}: timestep {} stands in frames {} and {} (counting from 1) with different atoms, and each frame writes cells.<timestep>.csv; remove one of them",
-                a.dump.display(),
-                f.timestep,
-                first + 1,
-                k + 1
-            );
-        }
+        let how = if exact {
+            "exactly"
+        } else {
+            "with the same atoms and box, within the dump's rounding"
+        };
         println!(
-            "timestep {}: frame {} repeats frame {} exactly (a restart's appended dump?): tessellated once",
+            "timestep {}: frame {} repeats frame {} {how} (a restart's appended dump?): tessellated once",
             f.timestep,
             k + 1,
             first + 1
@@ -202,6 +213,29 @@ fn tessellate_frame(
 }
 
 /// The input of one dump frame.
+/// Whether two frames of one timestep hold the same atoms in the same box: [`same_box`] and
+/// [`same_spheres`] with the atom types, in any atom order (MPI ranks write in their own order).
+fn same_frame(a: &DumpFrame, b: &DumpFrame) -> Result<(), Difference> {
+    let domain = |f: &DumpFrame| Domain {
+        lo: DVec3::from_array(f.lo),
+        hi: DVec3::from_array(f.hi),
+        periodic: f.periodic,
+    };
+    let places = |f: &DumpFrame| f.positions.iter().map(|&p| DVec3::from_array(p)).collect();
+    let (pa, pb): (Vec<DVec3>, Vec<DVec3>) = (places(a), places(b));
+    fn spheres<'a>(f: &'a DumpFrame, pos: &'a [DVec3]) -> Spheres<'a> {
+        Spheres {
+            ids: &f.ids,
+            pos,
+            radii: &f.radii,
+            // a dump without a type column has no types
+            kinds: (!f.types.is_empty()).then_some(f.types.as_slice()),
+        }
+    }
+    same_box(&domain(a), &domain(b), &a.radii)?;
+    same_spheres(&domain(a), spheres(a, &pa), spheres(b, &pb))
+}
+
 fn input_of(f: &DumpFrame) -> TessInput<'_> {
     TessInput {
         positions: &f.positions,

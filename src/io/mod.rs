@@ -5,6 +5,7 @@ pub mod checkpoint;
 pub mod decimal;
 pub mod dump;
 pub mod roles;
+pub mod same;
 pub mod table;
 
 use std::io::Write;

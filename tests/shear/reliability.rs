@@ -302,9 +302,10 @@ fn a_fault_during_a_run_leaves_the_last_good_state_as_checkpoint() {
     assert!(good.world.vel.iter().all(|v| v.is_finite()));
 }
 
-/// A dump that holds one timestep twice with different atoms is refused before any cells are
-/// written: each frame writes `cells.<timestep>.csv`, so the second would overwrite the first.
-/// An exact repeat (a restart's appended dump) is tessellated once.
+/// A dump that holds one timestep twice with different atoms, types or box is refused before
+/// any cells are written: each frame writes `cells.<timestep>.csv`, so the second would
+/// overwrite the first. A repeat (a restart's appended dump), exact or with its atoms in
+/// another order, is tessellated once.
 #[test]
 fn tessellate_refuses_a_repeated_timestep_before_writing() {
     let dir = tempfile::tempdir().unwrap();
@@ -322,21 +323,46 @@ fn tessellate_refuses_a_repeated_timestep_before_writing() {
         vtk: false,
         walls: None,
     };
-    let e = fivefold::cmd::tessellate::run(&args(dump.clone()))
-        .unwrap_err()
-        .to_string();
+    let refusal = |second: &str| {
+        std::fs::write(&dump, format!("{frame}{second}")).unwrap();
+        let e = fivefold::cmd::tessellate::run(&args(dump.clone()))
+            .unwrap_err()
+            .to_string();
+        assert!(!out.join("cells.5.csv").exists(), "{e}");
+        e
+    };
+    let e = refusal(&moved);
     assert!(
-        e.ends_with("twice.txt: timestep 5 stands in frames 1 and 2 (counting from 1) with different atoms, and each frame writes cells.<timestep>.csv; remove one of them"),
+        e.ends_with("twice.txt: timestep 5 stands in frames 1 and 2 (counting from 1), and they differ: atom id 2 lies 1.000e-1 m from its place in the other. Each frame writes cells.<timestep>.csv; remove one of them"),
         "{e}"
     );
-    assert!(!out.join("cells.5.csv").exists());
+    let retyped = frame.replace("2 1 0.7", "2 2 0.7");
+    assert!(
+        refusal(&retyped).contains("they differ: atom id 2 has type 1 against 2."),
+        "{}",
+        refusal(&retyped)
+    );
+    let taller = frame.replace("0 1\nITEM: ATOMS", "0 1.5\nITEM: ATOMS");
+    assert!(
+        refusal(&taller).contains("they differ: the box's high z bound is 1 m against 1.5 m."),
+        "{}",
+        refusal(&taller)
+    );
     // the frame twice, the same both times (once without its box flags, which read the same
     // for this box's ff z), is tessellated once: one row in the summary
     let bounded = frame.replace("BOX BOUNDS pp pp ff", "BOX BOUNDS ff ff ff");
     let flagless = frame.replace("BOX BOUNDS pp pp ff", "BOX BOUNDS");
+    // MPI ranks write atoms in their own order, and a coordinate rounded by %g differs in its
+    // last digit
+    let reordered = frame.replace(
+        "1 1 0.2 0.5 0.5 0.1\n2 1 0.7 0.5 0.5 0.1\n",
+        "2 1 0.7 0.5 0.500001 0.1\n1 1 0.2 0.5 0.5 0.1\n",
+    );
+    assert_ne!(reordered, frame);
     for (name, first, second) in [
         ("again.txt", frame, frame),
         ("flagless.txt", flagless.as_str(), bounded.as_str()),
+        ("reordered.txt", frame, reordered.as_str()),
     ] {
         let again = dir.path().join(name);
         std::fs::write(&again, format!("{first}{second}")).unwrap();
