@@ -82,6 +82,7 @@ pub fn load_inputs(inputs: &[PathBuf], walls: Option<&[u32]>) -> anyhow::Result<
     }
     one_numbering(&mut all, &mut sources)?;
     note_differences(&mut all, &firsts);
+    note_interleaving(&mut all, &firsts);
     let snapshots = std::mem::take(&mut all.snapshots);
     all.snapshots = one_per_step(snapshots, sources, &mut all.notes)?;
     Ok(all)
@@ -252,6 +253,49 @@ fn note_differences(all: &mut Inputs, firsts: &[(PathBuf, usize)]) {
                 b.display(),
                 a.display(),
                 differs.join(", ")
+            ));
+        }
+    }
+}
+
+/// Notes where an input's steps fall between another input's, at steps that one lacks: two
+/// runs written at other intervals would be mixed into one series without it (a run and its
+/// continuation follow each other, and a step both give is compared by [`one_per_step`]).
+fn note_interleaving(all: &mut Inputs, firsts: &[(PathBuf, usize)]) {
+    let steps: Vec<Vec<u64>> = (0..firsts.len())
+        .map(|k| {
+            let end = firsts.get(k + 1).map_or(all.snapshots.len(), |f| f.1);
+            let mut steps: Vec<u64> = all.snapshots[firsts[k].1..end]
+                .iter()
+                .map(|s| s.step)
+                .collect();
+            steps.sort_unstable();
+            steps
+        })
+        .collect();
+    // how many of `b` lie strictly inside `a`'s span at steps `a` does not give
+    let inside = |a: &[u64], b: &[u64]| match (a.first(), a.last()) {
+        (Some(&lo), Some(&hi)) => b
+            .iter()
+            .filter(|&&t| lo < t && t < hi && a.binary_search(&t).is_err())
+            .count(),
+        _ => 0,
+    };
+    for i in 0..firsts.len() {
+        for j in i + 1..firsts.len() {
+            let (a, b) = (&steps[i], &steps[j]);
+            let (ab, ba) = (inside(a, b), inside(b, a));
+            if ab + ba == 0 {
+                continue;
+            }
+            let span = |s: &[u64]| format!("{}–{}", s[0], s[s.len() - 1]);
+            all.notes.push(format!(
+                "the steps of {} ({}) and {} ({}) interleave ({} of one between steps of the other); they are analysed as one run: if they are different runs, analyse each alone",
+                firsts[i].0.display(),
+                span(a),
+                firsts[j].0.display(),
+                span(b),
+                ab + ba
             ));
         }
     }

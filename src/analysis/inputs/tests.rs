@@ -262,3 +262,43 @@ fn a_coordinate_that_is_not_finite_matches_only_itself() {
     let again = write("r.txt", "inf");
     assert_eq!(load_inputs(&[inf, again], None).unwrap().snapshots.len(), 1);
 }
+
+/// Two inputs whose steps interleave at steps one of them lacks (two runs written at other
+/// intervals) get a note; a run and its continuation, or a dump of one of a run's steps, do
+/// not.
+#[test]
+fn inputs_whose_steps_interleave_are_noted() {
+    let dir = tempfile::tempdir().unwrap();
+    let write = |name: &str, steps: &[u64]| {
+        let p = dir.path().join(name);
+        let text: String = steps.iter().map(|&t| frame(t, 0.5, 2)).collect();
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let run = write("run.txt", &[10, 20, 30]);
+    let other = write("other.txt", &[15, 25]);
+    let all = load_inputs(&[run.clone(), other], None).unwrap();
+    assert_eq!(all.snapshots.len(), 5);
+    let interleave: Vec<&String> = all
+        .notes
+        .iter()
+        .filter(|n| n.contains("interleave"))
+        .collect();
+    assert_eq!(interleave.len(), 1, "{:?}", all.notes);
+    assert!(
+        interleave[0].contains("run.txt (10–30) and ")
+            && interleave[0]
+                .contains("other.txt (15–25) interleave (3 of one between steps of the other)"),
+        "{}",
+        interleave[0]
+    );
+    for (name, steps) in [("next.txt", &[40, 50][..]), ("one.txt", &[20][..])] {
+        let more = write(name, steps);
+        let all = load_inputs(&[run.clone(), more], None).unwrap();
+        assert!(
+            !all.notes.iter().any(|n| n.contains("interleave")),
+            "{name}: {:?}",
+            all.notes
+        );
+    }
+}
