@@ -11,7 +11,7 @@ use crate::dem::Material;
 use crate::energy::{EnergyRow, read_energy};
 use crate::io::dump::DumpFrame;
 use crate::io::roles::{TypeRoles, decide_roles};
-use crate::io::same::{Spheres, same_spheres};
+use crate::io::same::{Precision, Spheres, same_spheres};
 use crate::observe::{SeriesRow, read_series};
 use crate::snapshot::Snapshot;
 use std::path::{Path, PathBuf};
@@ -178,9 +178,16 @@ fn same_snapshot_spheres(a: &Snapshot, b: &Snapshot) -> Result<(), (Option<u32>,
             kinds: None,
         }
     }
-    same_spheres(&a.domain, spheres(a, &ids_a), spheres(b, &ids_b))
-        // a snapshot id is a u32, and so is the id of a difference
-        .map_err(|d| (d.id.and_then(|id| u32::try_from(id).ok()), d.what))
+    // one of them may be a dump's six-digit text, the other a full-precision snapshot
+    same_spheres(
+        &a.domain,
+        spheres(a, &ids_a),
+        spheres(b, &ids_b),
+        Precision::SixDigits,
+    )
+    .map(|_| ())
+    // a snapshot id is a u32, and so is the id of a difference
+    .map_err(|d| (d.id.and_then(|id| u32::try_from(id).ok()), d.what))
 }
 
 /// Gives every dump input one numbering: when any of them holds atom id 0, all of them keep

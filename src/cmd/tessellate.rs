@@ -3,7 +3,7 @@
 use crate::dem::Domain;
 use crate::io::dump::DumpFrame;
 use crate::io::roles::{TypeRoles, decide_roles};
-use crate::io::same::{Difference, Spheres, same_box, same_spheres};
+use crate::io::same::{Agreement, Difference, Precision, Spheres, same_box, same_spheres};
 use crate::tess::{Filters, TessInput, Tessellation, summarize, tessellate, write_cells_csv};
 use anyhow::{Context, Result, bail};
 use glam::DVec3;
@@ -81,27 +81,33 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
             kept.push(f);
             continue;
         };
-        if let Err(d) = same_frame(&kept[at], &f) {
-            let atom = d.id.map_or(String::new(), |id| format!("atom id {id} "));
-            bail!(
-                "{}: timestep {} stands in frames {} and {} (counting from 1), and they differ: {atom}{}. Each frame writes cells.<timestep>.csv; remove one of them",
-                a.dump.display(),
-                f.timestep,
-                first + 1,
-                k + 1,
-                d.what
-            );
-        }
+        let agreement = match same_frame(&kept[at], &f) {
+            Ok(agreement) => agreement,
+            Err(d) => {
+                let atom = d.id.map_or(String::new(), |id| format!("atom id {id} "));
+                bail!(
+                    "{}: timestep {} stands in frames {} and {} (counting from 1), and they differ: {atom}{}. Each frame writes cells.<timestep>.csv; remove one of them",
+                    a.dump.display(),
+                    f.timestep,
+                    first + 1,
+                    k + 1,
+                    d.what
+                );
+            }
+        };
         // a restart may write its header with flags where the first had none
         let exact = kept[at]
             == DumpFrame {
                 box_flags: kept[at].box_flags,
                 ..f.clone()
             };
-        let how = if exact {
-            "exactly"
-        } else {
-            "with the same atoms and box, within the dump's rounding"
+        let how = match (exact, agreement.bitwise, agreement.same_order) {
+            (true, ..) => "exactly",
+            (false, true, true) => {
+                "with the same atoms and box (other values differ: box bounds within 1e-3 mean diameters, or columns the cells do not use)"
+            }
+            (false, true, false) => "with the same atoms and box, in another order",
+            (false, false, _) => "with the same atoms and box, within 1e-3 mean diameters",
         };
         println!(
             "timestep {}: frame {} repeats frame {} {how} (a restart's appended dump?): tessellated once",
@@ -212,10 +218,10 @@ fn tessellate_frame(
     Ok((line, t))
 }
 
-/// The input of one dump frame.
 /// Whether two frames of one timestep hold the same atoms in the same box: [`same_box`] and
-/// [`same_spheres`] with the atom types, in any atom order (MPI ranks write in their own order).
-fn same_frame(a: &DumpFrame, b: &DumpFrame) -> Result<(), Difference> {
+/// [`same_spheres`] with the atom types, in any atom order (MPI ranks write in their own
+/// order), at [`Precision::OneWriter`] (one dump's frames come from one program).
+fn same_frame(a: &DumpFrame, b: &DumpFrame) -> Result<Agreement, Difference> {
     let domain = |f: &DumpFrame| Domain {
         lo: DVec3::from_array(f.lo),
         hi: DVec3::from_array(f.hi),
@@ -228,14 +234,20 @@ fn same_frame(a: &DumpFrame, b: &DumpFrame) -> Result<(), Difference> {
             ids: &f.ids,
             pos,
             radii: &f.radii,
-            // a dump without a type column has no types
-            kinds: (!f.types.is_empty()).then_some(f.types.as_slice()),
+            // the reader gives type 1 where a dump has no type column
+            kinds: Some(&f.types),
         }
     }
-    same_box(&domain(a), &domain(b), &a.radii)?;
-    same_spheres(&domain(a), spheres(a, &pa), spheres(b, &pb))
+    same_box(&domain(a), &domain(b), &a.radii, Precision::OneWriter)?;
+    same_spheres(
+        &domain(a),
+        spheres(a, &pa),
+        spheres(b, &pb),
+        Precision::OneWriter,
+    )
 }
 
+/// The input of one dump frame.
 fn input_of(f: &DumpFrame) -> TessInput<'_> {
     TessInput {
         positions: &f.positions,

@@ -342,6 +342,14 @@ fn tessellate_refuses_a_repeated_timestep_before_writing() {
         "{}",
         refusal(&retyped)
     );
+    let fewer = frame
+        .replace("ATOMS\n2\n", "ATOMS\n1\n")
+        .replace("2 1 0.7 0.5 0.5 0.1\n", "");
+    assert!(
+        refusal(&fewer).contains("they differ: 2 spheres against 1."),
+        "{}",
+        refusal(&fewer)
+    );
     let taller = frame.replace("0 1\nITEM: ATOMS", "0 1.5\nITEM: ATOMS");
     assert!(
         refusal(&taller).contains("they differ: the box's high z bound is 1 m against 1.5 m."),
@@ -366,6 +374,7 @@ fn tessellate_refuses_a_repeated_timestep_before_writing() {
     ] {
         let again = dir.path().join(name);
         std::fs::write(&again, format!("{first}{second}")).unwrap();
+        let _ = std::fs::remove_dir_all(&out);
         fivefold::cmd::tessellate::run(&args(again)).unwrap();
         assert!(out.join("cells.5.csv").exists());
         let summary = std::fs::read_to_string(out.join("summary.csv")).unwrap();

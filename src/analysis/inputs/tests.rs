@@ -257,7 +257,10 @@ fn a_coordinate_that_is_not_finite_matches_only_itself() {
     let (finite, inf) = (write("p.txt", "0.5"), write("q.txt", "inf"));
     for inputs in [[finite.clone(), inf.clone()], [inf.clone(), finite.clone()]] {
         let e = load_inputs(&inputs, None).unwrap_err().to_string();
-        assert!(e.contains("atom id 1 lies "), "{e}");
+        assert!(
+            e.contains("atom id 1 has a coordinate that is not finite, or too large to compare, in one of them"),
+            "{e}"
+        );
     }
     let again = write("r.txt", "inf");
     assert_eq!(load_inputs(&[inf, again], None).unwrap().snapshots.len(), 1);
