@@ -265,9 +265,10 @@ fn note_differences(all: &mut Inputs, firsts: &[(PathBuf, usize)]) {
     }
 }
 
-/// Notes where an input's steps fall between another input's, at steps that one lacks: two
-/// runs written at other intervals would be mixed into one series without it (a run and its
-/// continuation follow each other, and a step both give is compared by [`one_per_step`]).
+/// Notes, in one line, the inputs whose steps fall between another input's at steps that one
+/// lacks: two runs written at other intervals would be mixed into one series without it. A
+/// pair that shares a step is one run ([`one_per_step`] compares that step), and an input of
+/// one step (a run folder's dump beside its snapshots) is left out.
 fn note_interleaving(all: &mut Inputs, firsts: &[(PathBuf, usize)]) {
     let steps: Vec<Vec<u64>> = (0..firsts.len())
         .map(|k| {
@@ -277,34 +278,38 @@ fn note_interleaving(all: &mut Inputs, firsts: &[(PathBuf, usize)]) {
                 .map(|s| s.step)
                 .collect();
             steps.sort_unstable();
+            steps.dedup();
             steps
         })
         .collect();
-    // how many of `b` lie strictly inside `a`'s span at steps `a` does not give
+    // whether any of `b` lies strictly inside `a`'s span
     let inside = |a: &[u64], b: &[u64]| match (a.first(), a.last()) {
-        (Some(&lo), Some(&hi)) => b
-            .iter()
-            .filter(|&&t| lo < t && t < hi && a.binary_search(&t).is_err())
-            .count(),
-        _ => 0,
+        (Some(&lo), Some(&hi)) => b.iter().any(|&t| lo < t && t < hi),
+        _ => false,
     };
+    let span = |s: &[u64]| format!("{}–{}", s[0], s[s.len() - 1]);
+    let mut pairs = Vec::new();
     for i in 0..firsts.len() {
         for j in i + 1..firsts.len() {
             let (a, b) = (&steps[i], &steps[j]);
-            let (ab, ba) = (inside(a, b), inside(b, a));
-            if ab + ba == 0 {
+            let shared = a.iter().any(|t| b.binary_search(t).is_ok());
+            if a.len() < 2 || b.len() < 2 || shared || !(inside(a, b) || inside(b, a)) {
                 continue;
             }
-            let span = |s: &[u64]| format!("{}–{}", s[0], s[s.len() - 1]);
-            all.notes.push(format!(
-                "the steps of {} ({}) and {} ({}) interleave ({} of one between steps of the other); they are analysed as one run: if they are different runs, analyse each alone",
+            pairs.push(format!(
+                "{} ({}) and {} ({})",
                 firsts[i].0.display(),
                 span(a),
                 firsts[j].0.display(),
-                span(b),
-                ab + ba
+                span(b)
             ));
         }
+    }
+    if !pairs.is_empty() {
+        all.notes.push(format!(
+            "the steps of {} interleave without a step in common; they are analysed as one run: if they are different runs, analyse each alone",
+            pairs.join(", of ")
+        ));
     }
 }
 

@@ -95,22 +95,13 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
                 );
             }
         };
-        // a restart may write its header with flags where the first had none
-        let exact = kept[at]
-            == DumpFrame {
-                box_flags: kept[at].box_flags,
-                ..f.clone()
-            };
-        let how = match (exact, agreement.bitwise, agreement.same_order) {
-            (true, ..) => "exactly",
-            (false, true, true) => {
-                "with the same atoms and box (other values differ: box bounds within 1e-3 mean diameters, or columns the cells do not use)"
-            }
-            (false, true, false) => "with the same atoms and box, in another order",
-            (false, false, _) => "with the same atoms and box, within 1e-3 mean diameters",
-        };
+        let how = repeat_wording(
+            agreement,
+            same_box_bits(&kept[at], &f),
+            same_other_columns(&kept[at], &f),
+        );
         println!(
-            "timestep {}: frame {} repeats frame {} {how} (a restart's appended dump?): tessellated once",
+            "timestep {}: frame {} repeats frame {} {how}: tessellated once (a restart's appended dump?)",
             f.timestep,
             k + 1,
             first + 1
@@ -247,6 +238,55 @@ fn same_frame(a: &DumpFrame, b: &DumpFrame) -> Result<Agreement, Difference> {
     )
 }
 
+/// How a repeated frame agrees with the first, for the line that says it is read once.
+fn repeat_wording(agreement: Agreement, box_bits: bool, other_columns: bool) -> String {
+    let mut how = Vec::new();
+    if !agreement.same_order {
+        how.push("in another order");
+    }
+    if !agreement.bitwise {
+        how.push("places within 1e-3 mean diameters, radii within 1e-5");
+    }
+    if !box_bits {
+        how.push("box bounds within 1e-3 mean diameters");
+    }
+    if !other_columns {
+        how.push("other columns differ, which the cells do not use");
+    }
+    if how.is_empty() {
+        "exactly".into()
+    } else {
+        format!("with the same atoms and box ({})", how.join("; "))
+    }
+}
+
+/// The two frames' box bounds agree bit for bit (a restart may write the flags where the
+/// first frame had none, so those are not compared).
+fn same_box_bits(a: &DumpFrame, b: &DumpFrame) -> bool {
+    let bits = |f: &DumpFrame| [f.lo, f.hi].map(|v| v.map(f64::to_bits));
+    bits(a) == bits(b)
+}
+
+/// The columns the cells do not use (velocities, spins, forces) agree bit for bit, atom by
+/// atom matched by id; called once [`same_frame`] has matched the ids.
+fn same_other_columns(a: &DumpFrame, b: &DumpFrame) -> bool {
+    let at: std::collections::HashMap<u64, usize> =
+        a.ids.iter().enumerate().map(|(k, &id)| (id, k)).collect();
+    let column = |x: &Option<Vec<[f64; 3]>>, y: &Option<Vec<[f64; 3]>>| match (x, y) {
+        (None, None) => true,
+        (Some(x), Some(y)) => b.ids.iter().enumerate().all(|(kb, id)| {
+            let bits = |v: &[f64; 3]| v.map(f64::to_bits);
+            at.get(id)
+                .and_then(|&ka| x.get(ka).zip(y.get(kb)))
+                .is_some_and(|(u, v)| bits(u) == bits(v))
+        }),
+        _ => false,
+    };
+    column(&a.velocities, &b.velocities)
+        && column(&a.omegas, &b.omegas)
+        && column(&a.forces, &b.forces)
+}
+
 /// The input of one dump frame.
 fn input_of(f: &DumpFrame) -> TessInput<'_> {
     TessInput {
@@ -282,4 +322,65 @@ fn write_cells_vtp(
     let file = format!("cells.{}.vtp", f.timestep);
     crate::record::vtk::write_vtp(&a.out.join(&file), piece)?;
     Ok(file)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_repeat_line_names_each_way_the_frames_differ() {
+        let exact = Agreement {
+            bitwise: true,
+            same_order: true,
+        };
+        assert_eq!(repeat_wording(exact, true, true), "exactly");
+        let moved = Agreement {
+            bitwise: false,
+            same_order: false,
+        };
+        assert_eq!(
+            repeat_wording(moved, false, false),
+            "with the same atoms and box (in another order; places within 1e-3 mean diameters, radii within 1e-5; box bounds within 1e-3 mean diameters; other columns differ, which the cells do not use)"
+        );
+        assert_eq!(
+            repeat_wording(exact, true, false),
+            "with the same atoms and box (other columns differ, which the cells do not use)"
+        );
+    }
+
+    fn frame(text: &str) -> DumpFrame {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("d.txt");
+        std::fs::write(&p, text).unwrap();
+        crate::io::dump::read_dump(&p).unwrap().remove(0)
+    }
+
+    #[test]
+    fn other_columns_and_box_bits_are_compared_atom_by_atom_and_nan_is_itself() {
+        let head = "ITEM: TIMESTEP\n5\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS pp pp ff\n0 1\n0 1\n0 1\nITEM: ATOMS id type x y z radius vx vy vz\n";
+        let a = frame(&format!(
+            "{head}1 1 0.2 0.5 0.5 0.1 nan 0 0\n2 1 0.7 0.5 0.5 0.1 1 0 0\n"
+        ));
+        // the same atoms in the other order, the NaN velocity included
+        let b = frame(&format!(
+            "{head}2 1 0.7 0.5 0.5 0.1 1 0 0\n1 1 0.2 0.5 0.5 0.1 nan 0 0\n"
+        ));
+        assert!(same_other_columns(&a, &b) && same_box_bits(&a, &b));
+        let agreement = same_frame(&a, &b).unwrap();
+        assert_eq!(
+            repeat_wording(agreement, true, true),
+            "with the same atoms and box (in another order)"
+        );
+        let c = frame(&format!(
+            "{head}2 1 0.7 0.5 0.5 0.1 2 0 0\n1 1 0.2 0.5 0.5 0.1 nan 0 0\n"
+        ));
+        assert!(!same_other_columns(&a, &c));
+        let taller = frame(&format!(
+            "{}1 1 0.2 0.5 0.5 0.1 nan 0 0\n2 1 0.7 0.5 0.5 0.1 1 0 0\n",
+            head.replace("0 1\nITEM", "0 1.00001\nITEM")
+        ));
+        assert!(!same_box_bits(&a, &taller));
+        assert!(same_frame(&a, &taller).is_ok());
+    }
 }

@@ -113,10 +113,15 @@ pub fn same_spheres(
         same_order: true,
     };
     let same_bits = |x: f64, y: f64| x.to_bits() == y.to_bits();
+    // each of `a`'s spheres is matched once, so an id that `b` repeats is found
+    let mut matched = vec![false; a.ids.len()];
     for (kb, &id) in b.ids.iter().enumerate() {
         let Some(&ka) = at.get(&id) else {
             return Err(Difference::of(id, "is not in the first"));
         };
+        if std::mem::replace(&mut matched[ka], true) {
+            return Err(Difference::of(id, "is repeated in the second"));
+        }
         agreement.same_order &= ka == kb;
         let (pa, pb) = (a.pos[ka], b.pos[kb]);
         let delta = domain.delta(pa, pb);
@@ -347,6 +352,8 @@ mod tests {
         let twice = [1, 1, 3];
         let e = same_spheres(&domain(), spheres(&twice, &p, &RADII), a, SIX).unwrap_err();
         assert_eq!(e.id, None);
+        let e = same_spheres(&domain(), a, spheres(&twice, &p, &RADII), SIX).unwrap_err();
+        assert_eq!(e, Difference::of(1, "is repeated in the second"));
         // inconsistent inputs are refused, not indexed past their end
         let short = spheres(&IDS, &p[..2], &RADII);
         let e = same_spheres(&domain(), a, short, SIX).unwrap_err();

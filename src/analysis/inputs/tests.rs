@@ -266,9 +266,9 @@ fn a_coordinate_that_is_not_finite_matches_only_itself() {
     assert_eq!(load_inputs(&[inf, again], None).unwrap().snapshots.len(), 1);
 }
 
-/// Two inputs whose steps interleave at steps one of them lacks (two runs written at other
-/// intervals) get a note; a run and its continuation, or a dump of one of a run's steps, do
-/// not.
+/// Two inputs whose steps interleave without a step in common (two runs written at other
+/// intervals) get one note; a run and its continuation, a dump of one step, or a restart that
+/// repeats a step of the run do not.
 #[test]
 fn inputs_whose_steps_interleave_are_noted() {
     let dir = tempfile::tempdir().unwrap();
@@ -280,22 +280,28 @@ fn inputs_whose_steps_interleave_are_noted() {
     };
     let run = write("run.txt", &[10, 20, 30]);
     let other = write("other.txt", &[15, 25]);
-    let all = load_inputs(&[run.clone(), other], None).unwrap();
-    assert_eq!(all.snapshots.len(), 5);
+    let third = write("third.txt", &[12, 14]);
+    let all = load_inputs(&[run.clone(), other, third], None).unwrap();
+    assert_eq!(all.snapshots.len(), 7);
     let interleave: Vec<&String> = all
         .notes
         .iter()
         .filter(|n| n.contains("interleave"))
         .collect();
     assert_eq!(interleave.len(), 1, "{:?}", all.notes);
+    let n = interleave[0];
     assert!(
-        interleave[0].contains("run.txt (10–30) and ")
-            && interleave[0]
-                .contains("other.txt (15–25) interleave (3 of one between steps of the other)"),
-        "{}",
-        interleave[0]
+        n.starts_with("the steps of ")
+            && n.contains("run.txt (10–30) and ")
+            && n.contains("other.txt (15–25), of ")
+            && n.contains("third.txt (12–14) interleave without a step in common"),
+        "{n}"
     );
-    for (name, steps) in [("next.txt", &[40, 50][..]), ("one.txt", &[20][..])] {
+    for (name, steps) in [
+        ("next.txt", &[40, 50][..]),
+        ("one.txt", &[25][..]),
+        ("restart.txt", &[20, 25, 30, 35][..]),
+    ] {
         let more = write(name, steps);
         let all = load_inputs(&[run.clone(), more], None).unwrap();
         assert!(
