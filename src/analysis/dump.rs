@@ -1,9 +1,9 @@
 //! Snapshots from LAMMPS / LIGGGHTS text dumps.
 
 use super::structure::CellList;
+use crate::dem::Material;
 use crate::dem::contact::{normal_elastic_energy, normal_force};
 use crate::dem::material::sphere_mass;
-use crate::dem::{Domain, Material};
 use crate::io::dump::DumpFrame;
 use crate::io::roles::TypeRoles;
 use crate::snapshot::{Contact, PlateState, Snapshot};
@@ -57,11 +57,7 @@ pub fn snapshot_from_dump_numbered(
             .and_then(|v| v.get(k))
             .map_or(DVec3::ZERO, |a| DVec3::from_array(*a))
     };
-    let domain = Domain {
-        lo: DVec3::from_array(frame.lo),
-        hi: DVec3::from_array(frame.hi),
-        periodic: frame.periodic,
-    };
+    let domain = frame.domain();
     let mut s = Snapshot {
         step: frame.timestep,
         time: 0.0,

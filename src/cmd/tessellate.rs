@@ -1,6 +1,5 @@
 //! `fivefold tessellate`: radical tessellation of a LAMMPS/LIGGGHTS text dump.
 
-use crate::dem::Domain;
 use crate::io::dump::DumpFrame;
 use crate::io::roles::{TypeRoles, decide_roles};
 use crate::io::same::{Agreement, Difference, Precision, Spheres, same_box, same_spheres};
@@ -213,11 +212,6 @@ fn tessellate_frame(
 /// [`same_spheres`] with the atom types, in any atom order (MPI ranks write in their own
 /// order), at [`Precision::OneWriter`] (one dump's frames come from one program).
 fn same_frame(a: &DumpFrame, b: &DumpFrame) -> Result<Agreement, Difference> {
-    let domain = |f: &DumpFrame| Domain {
-        lo: DVec3::from_array(f.lo),
-        hi: DVec3::from_array(f.hi),
-        periodic: f.periodic,
-    };
     let places = |f: &DumpFrame| f.positions.iter().map(|&p| DVec3::from_array(p)).collect();
     let (pa, pb): (Vec<DVec3>, Vec<DVec3>) = (places(a), places(b));
     fn spheres<'a>(f: &'a DumpFrame, pos: &'a [DVec3]) -> Spheres<'a> {
@@ -229,9 +223,9 @@ fn same_frame(a: &DumpFrame, b: &DumpFrame) -> Result<Agreement, Difference> {
             kinds: Some(&f.types),
         }
     }
-    same_box(&domain(a), &domain(b), &a.radii, Precision::OneWriter)?;
+    same_box(&a.domain(), &b.domain(), &a.radii, Precision::OneWriter)?;
     same_spheres(
-        &domain(a),
+        &a.domain(),
         spheres(a, &pa),
         spheres(b, &pb),
         Precision::OneWriter,

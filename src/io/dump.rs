@@ -52,6 +52,15 @@ impl DumpFrame {
     pub fn type_of(&self, k: usize) -> u32 {
         self.types.get(k).copied().unwrap_or(1)
     }
+
+    /// The frame's box as the engine's domain.
+    pub fn domain(&self) -> crate::dem::Domain {
+        crate::dem::Domain {
+            lo: glam::DVec3::from_array(self.lo),
+            hi: glam::DVec3::from_array(self.hi),
+            periodic: self.periodic,
+        }
+    }
 }
 
 /// A dump parsing error: file, 1-based line number (0 when not tied to a
